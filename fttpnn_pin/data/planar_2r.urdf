@@ -1,0 +1,1 @@
+../../urdf/planar_2r.urdf
