@@ -80,6 +80,15 @@ class Arm:
     visual_model: pin.GeometryModel | None = None
     package_dirs: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        # Any subset of {0, 1, 2} in increasing order is a slice; slicing is a view, which
+        # keeps the kinematics call cheap in a loop that runs 20 000 times a second.
+        rows = self.rows
+        step = rows[1] - rows[0] if len(rows) > 1 else 1
+        if list(rows) != list(range(rows[0], rows[-1] + 1, step)):
+            raise ModelError(f"workspace rows {rows} must be increasing world axes")
+        object.__setattr__(self, "_rows", slice(rows[0], rows[-1] + 1, step))
+
     @property
     def n(self) -> int:
         """Number of joints (degrees of freedom)."""
@@ -115,20 +124,19 @@ class Arm:
             x [m] (m,), dx [m/s] (m,), J [m/rad] (m, n), Jdot [m/(rad s)] (m, n), so that
             ddx = J ddq + Jdot dq (the relation behind eq. (50)).
         """
-        pin.computeJointJacobiansTimeVariation(self.model, data, q, dq)
-        pin.updateFramePlacements(self.model, data)
-        rows = list(self.rows)
-        jac = pin.getFrameJacobian(self.model, data, self.tip_frame_id, pin.LOCAL_WORLD_ALIGNED)[rows]
-        jdot = pin.getFrameJacobianTimeVariation(
-            self.model, data, self.tip_frame_id, pin.LOCAL_WORLD_ALIGNED
-        )[rows]
-        x = data.oMf[self.tip_frame_id].translation[rows]
+        model, fid, rows = self.model, self.tip_frame_id, self._rows
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        pin.updateFramePlacements(model, data)
+        jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        jdot = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        # .translation is a view into data, which the next call overwrites: copy it.
+        x = data.oMf[fid].translation[rows].copy()
         return x, jac @ dq, jac, jdot
 
     def tip_position(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Tip position in workspace rows [m] (forward kinematics only)."""
         pin.framesForwardKinematics(self.model, data, q)
-        return data.oMf[self.tip_frame_id].translation[list(self.rows)].copy()
+        return data.oMf[self.tip_frame_id].translation[self._rows].copy()
 
     def joint_dynamics(
         self, data: pin.Data, q: np.ndarray, dq: np.ndarray
