@@ -118,6 +118,9 @@ def _atomic_write(path: Path, write: Any) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 is not what a results file should be
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
