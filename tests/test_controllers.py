@@ -1,0 +1,118 @@
+"""Controllers: law (37) at a known state, the baselines, and the ideal computed torque."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fttpnn_pin.arm import load_arm
+from fttpnn_pin.controllers import (
+    EPS_LIMIT,
+    ComputedTorqueController,
+    FttpnnController,
+    PidController,
+    RobustController,
+)
+from fttpnn_pin.funnel import Funnel
+from fttpnn_pin.scenario import apply_overrides, paper_scenario
+from fttpnn_pin.simulate import make_reference
+
+
+@pytest.fixture(scope="module")
+def setup():  # noqa: ANN201
+    scenario = apply_overrides(paper_scenario(), ["timing.duration=0.01"])
+    arm = load_arm()
+    ref = make_reference(scenario)
+    rng = np.random.default_rng(11)
+    q = np.array([0.1, 1.4]) + rng.normal(scale=0.05, size=2)
+    dq = rng.normal(scale=0.3, size=2)
+    x, dx, J, Jdot = arm.kinematics(arm.new_data(), q, dq)
+    return scenario, arm, ref, q, dq, x, dx, J, Jdot
+
+
+def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:  # noqa: ANN001
+    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
+    ctrl.start(ref, q)
+    k = 3
+    tau = ctrl.torque(k, q, dq, x, dx, J, Jdot)
+    g, f = scenario.fttpnn, Funnel(scenario.funnel)
+    e, de = ref.xd[k] - x, ref.dxd[k] - dx
+    eps = f.transform(e, ref.beta[k])
+    r = de + g.Lambda * eps
+    # zero initial weights: the network terms of (37) vanish on the first step
+    assert np.allclose(tau, J.T @ (g.K * r + g.Es * np.sign(r)), rtol=1e-12)
+    assert np.allclose(ctrl.transformed_error(), eps)
+    hx, cx, gx = ctrl.estimates()
+    assert not hx.any() and not cx.any() and not gx.any()
+    # ...and the weights moved, so the second step's estimates do not vanish
+    ctrl.torque(k + 1, q, dq, x, dx, J, Jdot)
+    assert np.abs(ctrl.estimates()[2]).max() > 0
+
+
+def test_second_step_uses_the_learnt_terms(setup) -> None:  # noqa: ANN001
+    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
+    ctrl.start(ref, q)
+    ctrl.torque(0, q, dq, x, dx, J, Jdot)
+    tau = ctrl.torque(1, q, dq, x, dx, J, Jdot)
+    hx, cx, gx = ctrl.estimates()
+    g, f = scenario.fttpnn, Funnel(scenario.funnel)
+    e, de = ref.xd[1] - x, ref.dxd[1] - dx
+    eps = f.transform(e, ref.beta[1])
+    deps = f.transform_rate(eps, e, de, ref.beta[1], ref.beta_dot[1])
+    dxr, ddxr = ref.dxd[1] + g.Lambda * eps, ref.ddxd[1] + g.Lambda * deps
+    r = dxr - dx
+    want = J.T @ (hx @ ddxr + cx @ dxr + gx + g.K * r + g.Es * np.sign(r))
+    assert np.allclose(tau, want, rtol=1e-10)
+
+
+def test_raw_error_variant_and_saturation(setup) -> None:  # noqa: ANN001
+    import dataclasses
+
+    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    raw = FttpnnController(dataclasses.replace(scenario.fttpnn, transform=False), scenario.funnel)
+    raw.start(ref, q)
+    raw.torque(0, q, dq, x, dx, J, Jdot)
+    assert np.allclose(raw.transformed_error(), ref.xd[0] - x)
+    # a tip 2 m off the target is far outside the funnel: eps saturates, stays finite
+    ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
+    ctrl.start(ref, q)
+    tau = ctrl.torque(0, q, dq, x + np.array([2.0, -2.0]), dx, J, Jdot)
+    eps = ctrl.transformed_error()
+    assert np.all(np.isfinite(tau))
+    assert np.allclose(np.abs(eps), EPS_LIMIT, rtol=1e-6)
+    assert np.sign(eps).tolist() == [-1.0, 1.0]
+
+
+def test_pid_integrates_after_each_torque(setup) -> None:  # noqa: ANN001
+    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    ctrl = PidController(scenario.pid)
+    ctrl.start(ref, q)
+    g = scenario.pid
+    e0, de0 = ref.xd[0] - x, ref.dxd[0] - dx
+    assert np.allclose(ctrl.torque(0, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e0 + g.kd * de0))
+    e1, de1 = ref.xd[1] - x, ref.dxd[1] - dx
+    integral = ref.control_period * e0
+    assert np.allclose(ctrl.torque(1, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e1 + g.ki * integral + g.kd * de1))
+    assert ctrl.estimates() is None and ctrl.transformed_error() is None
+
+
+def test_robust_is_K_r_plus_sign(setup) -> None:  # noqa: ANN001
+    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    ctrl = RobustController(scenario.robust)
+    ctrl.start(ref, q)
+    g = scenario.robust
+    r = ref.dxd[2] - dx + g.Lambda * (ref.xd[2] - x)
+    assert np.allclose(ctrl.torque(2, q, dq, x, dx, J, Jdot), J.T @ (g.K * r + g.Es * np.sign(r)))
+
+
+def test_computed_torque_imposes_the_commanded_acceleration(setup) -> None:  # noqa: ANN001
+    scenario, arm, ref, q, dq, x, dx, J, Jdot = setup
+    ctrl = ComputedTorqueController(scenario.ctc, arm)
+    ctrl.start(ref, q)
+    tau = ctrl.torque(0, q, dq, x, dx, J, Jdot)
+    ddq = arm.forward_dynamics(arm.new_data(), q, dq, tau)
+    g = scenario.ctc
+    want = ref.ddxd[0] + g.kd * (ref.dxd[0] - dx) + g.kp * (ref.xd[0] - x)
+    assert np.allclose(J @ ddq + Jdot @ dq, want, rtol=1e-9, atol=1e-9)
