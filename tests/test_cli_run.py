@@ -1,0 +1,63 @@
+"""``simulate`` and ``compare`` from the command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fttpnn_pin.cli import main
+from fttpnn_pin.results import load_run
+
+
+def test_simulate_writes_run_and_summary(tmp_path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "r"
+    assert main(["simulate", "--controller", "pid", "--duration", "0.05", "--out", str(out),
+                 "--set", "pid.kp=500"]) == 0
+    run = load_run(out / "run.npz")
+    summary = json.loads((out / "summary.json").read_text())
+    assert run.controller == "pid" and run.meta["scenario"]["pid"]["kp"] == 500.0
+    assert summary["controller"] == "pid" and summary["duration"] == pytest.approx(0.05)
+    assert np.isclose(run.t[-1], 0.05)
+    assert "settle [s]" in capsys.readouterr().out
+
+
+def test_compare_runs_every_controller(tmp_path, capsys) -> None:  # noqa: ANN001
+    assert main(["compare", "--duration", "0.02", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    for name in ("fttpnn", "pid", "robust", "ctc"):
+        assert (tmp_path / name / "run.npz").is_file()
+        assert f"\n{name.rjust(10)}" in text or f"{name}  " in text
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["simulate", "--config", "/no/such.toml"], "scenario file not found"),
+        (["simulate", "--set", "fttpnn.K=-1"], "fttpnn.K"),
+        (["simulate", "--set", "funnel.beta0=0.2", "--duration", "0.01"], "condition (14)"),
+        (["simulate", "--set", "timing.control_period=1e-3", "--duration", "1"], "diverged at t ="),
+        (["simulate", "--set", "arm.urdf=/no/arm.urdf"], "URDF file not found"),
+        (["simulate", "--duration", "-1"], "timing.duration"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, match) -> None:  # noqa: ANN001
+    out = tmp_path / "out"
+    assert main([*args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (out / "run.npz").exists()
+
+
+def test_out_is_a_file(tmp_path, capsys) -> None:  # noqa: ANN001
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["simulate", "--duration", "0.01", "--out", str(f)]) == 2
+    assert "not a folder" in capsys.readouterr().err
+
+
+def test_usage_error_exit_2(capsys) -> None:  # noqa: ANN001
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", "--controller", "lqr"])
+    assert info.value.code == 2

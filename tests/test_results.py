@@ -1,0 +1,71 @@
+"""Run files: round trip, determinism, corrupt input, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from fttpnn_pin.errors import RunFileError
+from fttpnn_pin.results import REQUIRED_ARRAYS, Run, load_run
+
+
+def _run() -> Run:
+    rng = np.random.default_rng(0)
+    arrays = {k: rng.normal(size=(6, 2)) for k in REQUIRED_ARRAYS}
+    arrays["t"] = np.arange(6) * 0.1
+    return Run(arrays, {"controller": "pid", "control_period": 0.1, "scenario": {"x": [1, 2]}})
+
+
+def test_round_trip(tmp_path) -> None:  # noqa: ANN001
+    run = _run()
+    path = run.save(tmp_path, {"rms": 1.5})
+    back = load_run(path)
+    assert back.meta == run.meta and back.controller == "pid"
+    for k in REQUIRED_ARRAYS:
+        assert np.array_equal(back[k], run[k])
+    assert json.loads((tmp_path / "summary.json").read_text()) == {"rms": 1.5}
+    assert load_run(tmp_path).t.shape == (6,)  # a folder works too
+    with np.load(path, allow_pickle=False) as data:  # no pickles inside
+        assert "meta" in data.files
+    assert oct(os.stat(path).st_mode & 0o777) != "0o600"
+
+
+def test_bytes_do_not_depend_on_time(tmp_path) -> None:  # noqa: ANN001
+    a = _run().save(tmp_path / "a").read_bytes()
+    os.utime(tmp_path / "a" / "run.npz", (0, 0))
+    b = _run().save(tmp_path / "b").read_bytes()
+    assert a == b
+
+
+def test_missing_arrays_rejected() -> None:
+    with pytest.raises(RunFileError, match="missing arrays"):
+        Run({"t": np.zeros(3)}, {})
+
+
+def test_bad_files(tmp_path) -> None:  # noqa: ANN001
+    with pytest.raises(RunFileError, match="not found"):
+        load_run(tmp_path / "nope.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip at all")
+    with pytest.raises(RunFileError, match="not a readable run file"):
+        load_run(junk)
+    nometa = tmp_path / "nometa.npz"
+    np.savez(nometa, t=np.zeros(2))
+    with pytest.raises(RunFileError, match="no 'meta'"):
+        load_run(nometa)
+
+
+def test_failed_write_leaves_nothing(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    import fttpnn_pin.results as results
+
+    def boom(handle, payload):  # noqa: ANN001, ANN202
+        handle.write(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(results, "_write_npz", boom)
+    with pytest.raises(OSError, match="disk full"):
+        _run().save(tmp_path)
+    assert list(tmp_path.iterdir()) == []
