@@ -1,0 +1,77 @@
+"""Shared fixtures: the paper's URDF text and a writer for modified copies of it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from fttpnn_pin import paper_urdf
+
+
+@pytest.fixture(scope="session")
+def paper_text() -> str:
+    """The shipped paper arm's URDF, as text."""
+    return paper_urdf().read_text()
+
+
+@pytest.fixture
+def write_urdf(tmp_path: Path) -> Callable[[str, str], Path]:
+    """Write URDF text to tmp_path/<name>.urdf and return its path."""
+
+    def write(text: str, name: str = "arm") -> Path:
+        path = tmp_path / f"{name}.urdf"
+        path.write_text(text)
+        return path
+
+    return write
+
+
+@pytest.fixture
+def paper_variant(paper_text: str, write_urdf) -> Callable[..., Path]:
+    """Write a modified copy of the paper's URDF.
+
+    Each edit is (anchor, old, new): the first ``old`` after ``anchor`` (e.g.
+    '<joint name="joint2"') becomes ``new``; an edit whose ``old`` is missing fails loudly.
+    """
+
+    def make(*edits: tuple[str, str, str], name: str = "variant") -> Path:
+        text = paper_text
+        for anchor, old, new in edits:
+            start = text.index(old, text.index(anchor))
+            text = text[:start] + new + text[start + len(old) :]
+        return write_urdf(text, name)
+
+    return make
+
+
+_SPATIAL_3R = """<?xml version="1.0"?>
+<robot name="spatial_3r">
+  <link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <link name="l1"><inertial><origin xyz="0 0 0.2"/><mass value="1.5"/>
+    <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0 0.4"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <link name="l2"><inertial><origin xyz="0.3 0 0"/><mass value="1.2"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.04" iyz="0" izz="0.04"/></inertial></link>
+  <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0.6 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <link name="l3"><inertial><origin xyz="0.25 0 0"/><mass value="0.8"/>
+    <inertia ixx="0.005" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.02"/></inertial></link>
+  <joint name="tj" type="fixed"><parent link="l3"/><child link="tip"/>
+    <origin xyz="0.5 0 0"/></joint>
+  <link name="tip"/>
+</robot>
+"""
+
+
+@pytest.fixture
+def spatial_3r_urdf(write_urdf) -> Path:
+    """A 3-joint spatial arm (z, y, y axes): allowed by load_arm, not by validate."""
+    return write_urdf(_SPATIAL_3R, "spatial_3r")
