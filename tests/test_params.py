@@ -81,15 +81,27 @@ def test_gravity_along_the_axis_does_no_work():
 
 
 def test_arm_in_the_x_z_plane(paper_variant):
-    """Joint axes along -y make x-z a right-handed (x1, x2) plane; gravity -z is -x2."""
+    """Joint axes along -y make x-z a right-handed (x1, x2) plane; gravity -z is -x2.
+
+    ixx and izz differ from iyy here, so only the inertia about the joint axis gives P.
+    """
     minus_y = '<axis xyz="0 -1 0"/>'
-    path = paper_variant((J1, '<axis xyz="0 0 1"/>', minus_y), (J2, '<axis xyz="0 0 1"/>', minus_y))
+    path = paper_variant(
+        (J1, '<axis xyz="0 0 1"/>', minus_y),
+        (L1, 'ixx="0.01"', 'ixx="0.3"'),
+        (L1, 'izz="0.51"', 'izz="0.3"'),
+        (J2, '<axis xyz="0 0 1"/>', minus_y),
+        (L2, 'ixx="0.01"', 'ixx="0.2"'),
+        (L2, 'izz="0.325"', 'izz="0.2"'),
+    )
     arm = load_arm(path)  # Pinocchio's default gravity (0, 0, -9.81)
     assert arm.rows == (0, 2)
     geometry = planar_geometry(arm)
     assert geometry.axis_sign == (1, 1)
     assert geometry.inertias == pytest.approx((0.51, 0.325))  # iyy, about the y axes
     assert_params(derive_paper_params(arm), PAPER_PARAMS.p, g=9.81)
+    assert analytic_form_gaps(arm) == []
+    assert validate_arm(arm, derive_paper_params(arm), samples=100).passed
 
 
 GAP_CASES = {
