@@ -20,6 +20,16 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ModelError
+from .urdf_model import (
+    add_offset_frame,
+    check_joints,
+    lock_joints,
+    parse_gravity,
+    parse_urdf,
+    resolve_urdf_path,
+    robot_data_dir,
+    workspace_rows,
+)
 
 __all__ = [
     "PAPER_GRAVITY",
@@ -35,27 +45,9 @@ PAPER_GRAVITY: tuple[float, float, float] = (0.0, -9.8, 0.0)
 
 PAPER_TIP_FRAME = "tip"
 
-_AXIS_TOL = 1e-9
-
-
 def paper_urdf() -> Path:
     """Path of the shipped URDF of the paper's arm (works from a checkout and an install)."""
     return Path(str(resources.files("fttpnn_pin") / "data" / "planar_2r.urdf"))
-
-
-def robot_data_dir() -> Path:
-    """The ``robots`` folder of the installed example-robot-data package (no download).
-
-    Raises:
-        ModelError: when example-robot-data is not installed.
-    """
-    import sysconfig
-
-    for key in ("purelib", "platlib"):
-        share = Path(sysconfig.get_paths()[key]) / "cmeel.prefix" / "share" / "example-robot-data"
-        if (share / "robots").is_dir():
-            return share / "robots"
-    raise ModelError("example-robot-data's robot files were not found; pip install example-robot-data")
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,113 +155,58 @@ class Arm:
         return pin.aba(self.model, data, q, dq, tau)
 
 
-def _parse_gravity(gravity: tuple[float, ...] | np.ndarray) -> np.ndarray:
-    vec = np.asarray(gravity, dtype=float).reshape(-1)
-    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-        raise ModelError(f"gravity must be 3 finite numbers [m/s^2], got {list(np.ravel(gravity))}")
-    return vec
-
-
-def _joint_axes_world(model: pin.Model) -> np.ndarray:
-    """Each joint's rotation axis in the world frame at the neutral configuration."""
-    data = model.createData()
-    pin.computeJointJacobians(model, data, pin.neutral(model))
-    axes = []
-    for jid in range(1, model.njoints):
-        jac = pin.getJointJacobian(model, data, jid, pin.WORLD)
-        axes.append(jac[3:, model.joints[jid].idx_v])
-    return np.array(axes)
-
-
-def _workspace_rows(model: pin.Model, urdf: Path) -> tuple[int, ...]:
-    if model.nv == 3:
-        return (0, 1, 2)
-    if model.nv != 2:
-        raise ModelError(
-            f"{urdf} has {model.nv} joints; workspace position control needs 2 (planar) or 3; "
-            "lock the others with pinocchio.buildReducedModel"
-        )
-    axes = _joint_axes_world(model)
-    normal = axes[0] / np.linalg.norm(axes[0])
-    if np.linalg.norm(np.cross(normal, axes[1])) > 1e-6 * np.linalg.norm(axes[1]):
-        raise ModelError(f"{urdf}: the two joint axes are not parallel, so the arm is not planar")
-    aligned = np.flatnonzero(np.abs(np.abs(normal) - 1.0) < _AXIS_TOL)
-    if aligned.size != 1:
-        raise ModelError(
-            f"{urdf}: the joint axes {np.round(normal, 6).tolist()} are not along a world axis; "
-            "rotate the base so the plane of motion is a world coordinate plane"
-        )
-    return tuple(int(i) for i in range(3) if i != aligned[0])
-
-
-def _check_joints(model: pin.Model, urdf: Path) -> None:
-    for jid in range(1, model.njoints):
-        joint = model.joints[jid]
-        short = joint.shortname()
-        if joint.nq != 1 or joint.nv != 1 or not short.startswith("JointModelR") or "UB" in short:
-            raise ModelError(
-                f"{urdf}: joint '{model.names[jid]}' is {short}; only 1-DOF revolute joints "
-                "are supported (make continuous joints revolute with limits)"
-            )
-
-
 def load_arm(
     urdf: str | Path | None = None,
     tip_frame: str | None = None,
     gravity: tuple[float, ...] | np.ndarray | None = None,
     with_visuals: bool = False,
+    *,
+    tip_offset: tuple[float, ...] | None = None,
+    joints: tuple[str, ...] | None = None,
+    locked_q: tuple[float, ...] | None = None,
 ) -> Arm:
     """Load a URDF as a workspace-controlled arm.
 
     Args:
-        urdf: path of the URDF; None for the paper's arm shipped with the package.
+        urdf: path of the URDF (``package://example-robot-data/robots/...`` is found in
+            the installed example-robot-data); None for the paper's arm shipped here.
         tip_frame: the frame whose position is controlled; None for "tip" when the model
             has one, else the last frame of the model.
         gravity: world gravity [m/s^2]; None for the paper's (0, -9.8, 0) on the shipped
             arm and Pinocchio's (0, 0, -9.81) on any other URDF.
         with_visuals: also load the visual geometry (for meshcat).
+        tip_offset: a point [m] in ``tip_frame``'s coordinates to control instead of its
+            origin (a new frame ``<tip_frame>_offset`` is added there), e.g. the end of a
+            link whose URDF has no frame at its tip.
+        joints: names of the joints to keep; the others are locked (pinocchio's
+            buildReducedModel), e.g. the first three joints of a 6-joint arm.
+        locked_q: angles [rad] of the locked joints, in model order; None for neutral.
 
     Raises:
         ModelError: missing or malformed file, unsupported joints, unknown tip frame.
     """
     shipped = urdf is None
-    path = paper_urdf() if shipped else Path(urdf)
-    if not path.is_file():
-        raise ModelError(f"URDF file not found: {path}; give an existing file with --urdf")
-    package_dirs: tuple[str, ...] = ()
-    try:
-        if with_visuals:
-            try:
-                package_dirs = (str(robot_data_dir().parent.parent),)
-            except ModelError:
-                package_dirs = ()
-            model, _collision, visual = pin.buildModelsFromUrdf(
-                str(path), package_dirs=list(package_dirs) + [str(path.parent)],
-                geometry_types=[pin.GeometryType.COLLISION, pin.GeometryType.VISUAL],
-            )
-        else:
-            model, visual = pin.buildModelFromUrdf(str(path)), None
-    except (RuntimeError, ValueError, OSError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"cannot parse URDF {path}: {first}") from None
-    if model.nv == 0:
-        raise ModelError(f"{path} has no movable joint; an arm needs revolute joints")
-    _check_joints(model, path)
+    path = paper_urdf() if shipped else resolve_urdf_path(urdf)
+    model, visual, package_dirs = parse_urdf(path, with_visuals)
+    if joints:
+        model, visual = lock_joints(model, visual, joints, locked_q, path)
+    check_joints(model, path)
     if tip_frame is None:
         tip_frame = PAPER_TIP_FRAME if model.existFrame(PAPER_TIP_FRAME) else model.frames[-1].name
     if not model.existFrame(tip_frame):
         names = ", ".join(f.name for f in model.frames[1:])
         raise ModelError(f"{path} has no frame '{tip_frame}'; choose one of: {names}")
+    if tip_offset is not None and any(tip_offset):
+        tip_frame = add_offset_frame(model, tip_frame, tip_offset)
     if gravity is None:
         gravity = PAPER_GRAVITY if shipped else tuple(model.gravity.linear)
-    model.gravity.linear = _parse_gravity(gravity)
-    rows = _workspace_rows(model, path)
+    model.gravity.linear = parse_gravity(gravity)
     return Arm(
         model=model,
         urdf_path=path.resolve(),
         tip_frame=tip_frame,
         tip_frame_id=int(model.getFrameId(tip_frame)),
-        rows=rows,
+        rows=workspace_rows(model, path),
         visual_model=visual,
         package_dirs=package_dirs,
     )

@@ -53,12 +53,12 @@ def _estimate_errors(run: Run, after: float) -> dict[str, float] | None:
     return out
 
 
-def summarize(run: Run, band: float = BAND, preset_time: float | None = None) -> dict[str, Any]:
+def summarize(run: Run, band: float | None = None, preset_time: float | None = None) -> dict[str, Any]:
     """The summary written as ``summary.json``.
 
     Args:
         run: a finished run.
-        band: steady-state band [m].
+        band: steady-state band [m]; default: the scenario's ``evaluation.band`` (0.03).
         preset_time: T [s]; default: the run's funnel T.
 
     Returns:
@@ -68,7 +68,10 @@ def summarize(run: Run, band: float = BAND, preset_time: float | None = None) ->
         [s]), and the networks' relative RMS estimate errors after T (FTTP-NN only).
     """
     t, e, tau = run.t, run.e, run.tau
-    T = float(run.meta["scenario"]["funnel"]["T"]) if preset_time is None else preset_time
+    scenario = run.meta["scenario"]
+    T = float(scenario["funnel"]["T"]) if preset_time is None else preset_time
+    if band is None:
+        band = float(scenario.get("evaluation", {}).get("band", BAND))
     ts = run.control_period
     err_inf = np.max(np.abs(e), axis=1)
     after = t >= T

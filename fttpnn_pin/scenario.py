@@ -27,6 +27,7 @@ else:  # pragma: no cover
 
 __all__ = [
     "ArmConfig",
+    "Evaluation",
     "Guard",
     "InitialState",
     "Scenario",
@@ -47,11 +48,17 @@ class ArmConfig:
         urdf: URDF path; "" for the shipped paper arm.
         tip_frame: controlled frame; "" for the default (``tip``, else the last frame).
         gravity: world gravity [m/s^2]; empty for the arm's default (see arm.load_arm).
+        tip_offset: point [m] in the tip frame's coordinates to control; empty for its origin.
+        joints: joints to keep (the others are locked); empty for all.
+        locked_q: angles [rad] of the locked joints, in model order; empty for neutral.
     """
 
     urdf: str = ""
     tip_frame: str = ""
     gravity: tuple[float, ...] = ()
+    tip_offset: tuple[float, ...] = ()
+    joints: tuple[str, ...] = ()
+    locked_q: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.gravity and (len(self.gravity) != 3 or not all(map(math.isfinite, self.gravity))):
@@ -133,6 +140,21 @@ class Guard:
 
 
 @dataclass(frozen=True)
+class Evaluation:
+    """How runs are scored (metrics.summarize).
+
+    Attributes:
+        band: the steady-state error band [m]; the paper's claim (2) is 0.03 on its 2 m arm.
+    """
+
+    band: float = 0.03
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.band) and self.band > 0):
+            raise ConfigError(f"evaluation.band = {self.band} must be > 0 [m]", key="evaluation.band")
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything a run needs besides the choice of controller."""
 
@@ -147,6 +169,7 @@ class Scenario:
     robust: RobustGains = field(default_factory=RobustGains)
     ctc: CtcGains = field(default_factory=CtcGains)
     guard: Guard = field(default_factory=Guard)
+    evaluation: Evaluation = field(default_factory=Evaluation)
 
     def __post_init__(self) -> None:
         if len(self.initial.x0) != self.trajectory.dim:
@@ -168,12 +191,15 @@ _SECTIONS: dict[str, type] = {
     "robust": RobustGains,
     "ctc": CtcGains,
     "guard": Guard,
+    "evaluation": Evaluation,
 }
 
 
 def _coerce(cls: type, key: str, value: Any) -> Any:
     """TOML value -> dataclass field value (lists to tuples, ints to floats where a float is due)."""
     default = next(f for f in dataclasses.fields(cls) if f.name == key).default
+    if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
+        return tuple(value)
     if isinstance(value, list):
         try:
             return tuple(float(v) for v in value)

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -28,24 +30,54 @@ from .controllers import (
     Reference,
     RobustController,
 )
-from .errors import ConfigError, SimulationDiverged
+from .errors import ConfigError, ModelError, RunFileError, SimulationDiverged
 from .funnel import Funnel
 from .ik import solve_position
 from .results import Run
 from .scenario import Scenario, scenario_to_dict
 from .workspace import pinocchio_workspace_dynamics
 
-__all__ = ["arm_for", "build_controller", "make_reference", "rk4_step", "simulate"]
+__all__ = ["arm_for", "arm_from_meta", "build_controller", "make_reference", "rk4_step", "simulate"]
 
 ProgressFn = Callable[[float], None]
 
 
-def arm_for(scenario: Scenario) -> Arm:
+def arm_for(scenario: Scenario, with_visuals: bool = False) -> Arm:
     """Load the arm a scenario names (the shipped paper arm when ``arm.urdf`` is empty)."""
     cfg = scenario.arm
     return load_arm(
-        cfg.urdf or None, tip_frame=cfg.tip_frame or None, gravity=cfg.gravity or None
+        cfg.urdf or None,
+        tip_frame=cfg.tip_frame or None,
+        gravity=cfg.gravity or None,
+        with_visuals=with_visuals,
+        tip_offset=cfg.tip_offset or None,
+        joints=cfg.joints or None,
+        locked_q=cfg.locked_q or None,
     )
+
+
+def arm_from_meta(meta: dict[str, Any], with_visuals: bool = True) -> Arm:
+    """Reload the arm a saved run used, from its metadata (for replay and re-integration).
+
+    Raises:
+        RunFileError: the run's URDF is gone or no longer loads.
+    """
+    cfg = dict(meta.get("scenario", {}).get("arm", {}))
+    urdf = meta.get("urdf", "")
+    if not Path(urdf).is_file():
+        raise RunFileError(f"the run's URDF {urdf!r} is gone; restore it or re-run the simulation")
+    try:
+        return load_arm(
+            urdf,
+            tip_frame=cfg.get("tip_frame") or None,
+            gravity=meta.get("gravity") or None,
+            with_visuals=with_visuals,
+            tip_offset=tuple(cfg.get("tip_offset") or ()) or None,
+            joints=tuple(cfg.get("joints") or ()) or None,
+            locked_q=tuple(cfg.get("locked_q") or ()) or None,
+        )
+    except ModelError as exc:
+        raise RunFileError(f"the run's arm no longer loads: {exc}") from None
 
 
 def build_controller(name: str, scenario: Scenario, arm: Arm) -> Controller:
