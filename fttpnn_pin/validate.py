@@ -61,6 +61,10 @@ _FD_ATOL = 1e-9
 _CLOSED = ("x (1)-(2)", "J (57)", "Jdot (58)", "H (54)", "C (55)", "g (56)")
 _WORKSPACE = ("Hx (51)", "Cx (53)", "gx (52)")
 _PARAM_NAMES = ("p1", "p2", "p3", "p4", "p5", "l1", "l2", "g")
+_SOURCES = {
+    "paper": "the paper's (--params paper)",
+    "urdf": "derived from the URDF (--params urdf)",
+}
 
 
 @dataclass(frozen=True)
@@ -400,21 +404,21 @@ def format_report(report: ValidationReport) -> str:
     lines = [
         f"URDF        {report.urdf} (tip frame '{report.tip_frame}')",
         f"gravity     ({g}) m/s^2",
-        f"model       P, l1, l2, g from: {report.params_label}",
+        f"model       P, l1, l2, g: {_SOURCES.get(report.params_label, report.params_label)}",
         f"states      {report.samples} (seed {report.seed}): q in [-pi, pi)^2 rad, "
         f"dq in [-{_DQ_RANGE:g}, {_DQ_RANGE:g})^2 rad/s, tau in [-{_TAU_RANGE:g}, "
         f"{_TAU_RANGE:g})^2 N m",
         f"skipped     {report.skipped} near-singular states (cond J > {_MAX_COND:g}) for Hx, "
         "Cx, gx, Properties 1-2, (50) and IK(FK(q))",
         "",
-        f"{'quantity':<44} {'max abs err':>11} {'max rel err':>11}  {'tolerance':<18} pass",
+        f"{'quantity':<44} {'max abs err':>12} {'max rel err':>12}  {'tolerance':<18} pass",
     ]
     for r in report.rows:
         tol = f"{r.rtol:.0e} rel + {r.atol:.0e}" if r.rtol else "min eig > 0"
         mark = "yes" if r.passed else "NO"
         note = f"  {r.note}" if r.note else ""
         lines.append(
-            f"{r.quantity:<44} {_fmt(r.max_abs):>11} {_fmt(r.max_rel):>11}  {tol:<18} {mark}{note}"
+            f"{r.quantity:<44} {_fmt(r.max_abs):>12} {_fmt(r.max_rel):>12}  {tol:<18} {mark}{note}"
         )
     lines += ["", f"{'parameter':<10} {'paper':>12} {'from URDF':>12} {'rel diff':>10}"]
     for p in report.param_rows:
