@@ -13,6 +13,7 @@ the simulator and the controllers call them every control period.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from .errors import ConfigError, UnreachableError
 __all__ = [
     "PAPER_PARAMS",
     "PaperParams",
+    "Vector",
     "coriolis_matrix",
     "forward_kinematics",
     "gravity_vector",
@@ -31,6 +33,9 @@ __all__ = [
     "mass_matrix",
     "reachable_annulus",
 ]
+
+Vector = np.ndarray | Sequence[float]
+"""A 1-D array or sequence of floats (joint angles, rates or a tip position)."""
 
 # Points whose cos(phi2) from eq. (4) exceeds 1 by no more than this are taken as on the
 # boundary of the annulus: FK at phi2 = 0 or pi rounds |cos phi2| to 1 +- a few ulp.
@@ -81,7 +86,7 @@ def reachable_annulus(params: PaperParams) -> tuple[float, float]:
     return abs(params.l1 - params.l2), params.l1 + params.l2
 
 
-def forward_kinematics(phi: np.ndarray, params: PaperParams) -> np.ndarray:
+def forward_kinematics(phi: Vector, params: PaperParams) -> np.ndarray:
     """Tip position, eqs. (1)-(2).
 
     Args:
@@ -100,7 +105,7 @@ def forward_kinematics(phi: np.ndarray, params: PaperParams) -> np.ndarray:
     )
 
 
-def inverse_kinematics(x: np.ndarray, params: PaperParams, elbow: int = 1) -> np.ndarray:
+def inverse_kinematics(x: Vector, params: PaperParams, elbow: int = 1) -> np.ndarray:
     """Joint angles reaching a tip position, eqs. (3)-(5) written with atan2.
 
     Eq. (4) gives phi2 = arccos(c) in [0, pi]; the other solution is -phi2. The two
@@ -146,7 +151,7 @@ def inverse_kinematics(x: np.ndarray, params: PaperParams, elbow: int = 1) -> np
     return np.array([phi1, phi2])
 
 
-def mass_matrix(phi: np.ndarray, params: PaperParams) -> np.ndarray:
+def mass_matrix(phi: Vector, params: PaperParams) -> np.ndarray:
     """Joint-space inertia H(phi), eq. (54) [kg m^2]."""
     p1, p2, p3, _, _ = params.p
     c2 = math.cos(float(phi[1]))
@@ -154,7 +159,7 @@ def mass_matrix(phi: np.ndarray, params: PaperParams) -> np.ndarray:
     return np.array([[p1 + p2 + 2.0 * p3 * c2, off], [off, p2]])
 
 
-def coriolis_matrix(phi: np.ndarray, dphi: np.ndarray, params: PaperParams) -> np.ndarray:
+def coriolis_matrix(phi: Vector, dphi: Vector, params: PaperParams) -> np.ndarray:
     """Coriolis/centrifugal matrix C(phi, dphi), eq. (55) [kg m^2/s].
 
     It is the Christoffel-consistent factorisation (dH/dt = C + C^T), the one Pinocchio's
@@ -165,7 +170,7 @@ def coriolis_matrix(phi: np.ndarray, dphi: np.ndarray, params: PaperParams) -> n
     return np.array([[-h * d2, -h * (d1 + d2)], [h * d1, 0.0]])
 
 
-def gravity_vector(phi: np.ndarray, params: PaperParams) -> np.ndarray:
+def gravity_vector(phi: Vector, params: PaperParams) -> np.ndarray:
     """Gravity torques g(phi), eq. (56) [N m]."""
     _, _, _, p4, p5 = params.p
     c1 = math.cos(float(phi[0]))
@@ -173,7 +178,7 @@ def gravity_vector(phi: np.ndarray, params: PaperParams) -> np.ndarray:
     return np.array([p4 * params.g * c1 + p5 * params.g * c12, p5 * params.g * c12])
 
 
-def jacobian(phi: np.ndarray, params: PaperParams) -> np.ndarray:
+def jacobian(phi: Vector, params: PaperParams) -> np.ndarray:
     """Tip Jacobian J(phi) = dx/dphi, eq. (57) [m/rad]."""
     a, b = float(phi[0]), float(phi[0]) + float(phi[1])
     s1, c1, s12, c12 = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
@@ -186,7 +191,7 @@ def jacobian(phi: np.ndarray, params: PaperParams) -> np.ndarray:
     )
 
 
-def jacobian_dot(phi: np.ndarray, dphi: np.ndarray, params: PaperParams) -> np.ndarray:
+def jacobian_dot(phi: Vector, dphi: Vector, params: PaperParams) -> np.ndarray:
     """Time derivative of J along the motion, eq. (58) [m/(rad s)].
 
     (58) is dJ/dphi1 * dphi1 + dJ/dphi2 * dphi2; collected here as
