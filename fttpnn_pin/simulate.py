@@ -33,6 +33,7 @@ from .controllers import (
 from .errors import ConfigError, ModelError, RunFileError, SimulationDiverged
 from .funnel import Funnel
 from .ik import solve_position
+from .path_check import check_path
 from .results import Run
 from .scenario import Scenario, scenario_to_dict
 from .workspace import pinocchio_workspace_dynamics
@@ -134,6 +135,12 @@ def rk4_step(
     return _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
 
 
+def _one_lap(scenario: Scenario) -> float:
+    """Time of one lap of the reference circle [s] (it repeats after that)."""
+    w = abs(scenario.trajectory.angular_rate)
+    return 2 * np.pi / w if w > 0 else 0.0
+
+
 def _initial_state(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     init = scenario.initial
     if len(init.x0) != arm.m:
@@ -176,6 +183,7 @@ def simulate(
     ref = make_reference(scenario)
     ctrl = build_controller(controller, scenario, arm)
     q, dq = _initial_state(scenario, arm)
+    check_path(arm, scenario.trajectory, q, min(ref.t[-1], _one_lap(scenario)))
     funnel = Funnel(scenario.funnel)
     if controller == "fttpnn" and scenario.fttpnn.transform:
         funnel.check_initial(ref.xd[0] - arm.tip_position(arm.new_data(), q))
