@@ -53,7 +53,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if command in COMMANDS:
         module = importlib.import_module(COMMANDS[command][0])
         module.configure_parser(subparsers[command], command)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors and --help: argparse has printed them
+        return int(exc.code or 0)
     if args.command is None:
         parser.print_help()
         return 2

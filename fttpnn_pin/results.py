@@ -15,7 +15,8 @@ t_k = k Ts, k = 0 .. N-1:
   urdf, tip_frame, gravity, workspace_rows, scenario, version, ...).
 
 Re-integrating ``tau[k]`` from ``(q[k], dq[k])`` over one period with RK4 on
-``pinocchio.aba`` (``plant_substeps`` steps) lands on ``(q[k+1], dq[k+1])``.
+``pinocchio.aba`` (``plant_substeps`` steps; joint torque ``tau[k] - d * dq`` at each stage
+when ``meta["plant_joint_damping"]`` lists a URDF damping d) lands on ``(q[k+1], dq[k+1])``.
 """
 
 from __future__ import annotations

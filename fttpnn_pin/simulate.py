@@ -116,22 +116,36 @@ def _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # noqa: ANN001  # pragma: n
 
 
 def rk4_step(
-    arm: Arm, data: pin.Data, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float
+    arm: Arm, data: pin.Data, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
+    damping: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One classical RK4 step [h in s] of (q, dq) under constant torque, on ``pinocchio.aba``.
+
+    Args:
+        damping: viscous joint damping [N m s/rad] (the URDF's ``<dynamics damping>``,
+            which ABA itself ignores), applied as -damping * dq at every stage; None for none.
 
     The stage arithmetic is compiled (numba): on 2-vectors numpy's per-operation overhead
     would cost more than the four ABA calls.
     """
     model = arm.model
     h2 = 0.5 * h
-    a1 = pin.aba(model, data, q, dq, tau)
-    q2, v2 = _stage(q, dq, dq, a1, h2)
-    a2 = pin.aba(model, data, q2, v2, tau)
-    q3, v3 = _stage(q, dq, v2, a2, h2)
-    a3 = pin.aba(model, data, q3, v3, tau)
-    q4, v4 = _stage(q, dq, v3, a3, h)
-    a4 = pin.aba(model, data, q4, v4, tau)
+    if damping is None:
+        a1 = pin.aba(model, data, q, dq, tau)
+        q2, v2 = _stage(q, dq, dq, a1, h2)
+        a2 = pin.aba(model, data, q2, v2, tau)
+        q3, v3 = _stage(q, dq, v2, a2, h2)
+        a3 = pin.aba(model, data, q3, v3, tau)
+        q4, v4 = _stage(q, dq, v3, a3, h)
+        a4 = pin.aba(model, data, q4, v4, tau)
+    else:
+        a1 = pin.aba(model, data, q, dq, tau - damping * dq)
+        q2, v2 = _stage(q, dq, dq, a1, h2)
+        a2 = pin.aba(model, data, q2, v2, tau - damping * v2)
+        q3, v3 = _stage(q, dq, v2, a2, h2)
+        a3 = pin.aba(model, data, q3, v3, tau - damping * v3)
+        q4, v4 = _stage(q, dq, v3, a3, h)
+        a4 = pin.aba(model, data, q4, v4, tau - damping * v4)
     return _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
 
 
@@ -210,6 +224,8 @@ def simulate(
         })
     kin_data, plant_data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
     max_tau, max_speed = scenario.guard.max_torque, scenario.guard.max_joint_speed
+    damping = np.array(arm.model.damping, dtype=float)
+    damping = damping if np.any(damping) else None
     report_every = max(1, rows // 100)
     started = time.perf_counter()
     for k in range(rows):
@@ -236,7 +252,7 @@ def simulate(
         if k == steps:
             break
         for _ in range(substeps):
-            q, dq = rk4_step(arm, plant_data, q, dq, tau, h)
+            q, dq = rk4_step(arm, plant_data, q, dq, tau, h, damping)
         speed = np.abs(dq).max()
         # A NaN anywhere in an RK4 stage reaches dq, and NaN fails every comparison.
         if not speed <= max_speed:
@@ -262,6 +278,7 @@ def simulate(
         "control_period": ts,
         "plant_substeps": substeps,
         "plant_integrator": "rk4",
+        "plant_joint_damping": [] if damping is None else damping.tolist(),
         "model_log_period": log_every * ts,
         "urdf": str(arm.urdf_path),
         "tip_frame": arm.tip_frame,

@@ -58,6 +58,6 @@ def test_out_is_a_file(tmp_path, capsys) -> None:  # noqa: ANN001
 
 
 def test_usage_error_exit_2(capsys) -> None:  # noqa: ANN001
-    with pytest.raises(SystemExit) as info:
-        main(["simulate", "--controller", "lqr"])
-    assert info.value.code == 2
+    assert main(["simulate", "--controller", "lqr"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+    assert main(["--version"]) == 0
