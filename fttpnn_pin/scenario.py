@@ -37,6 +37,7 @@ __all__ = [
     "paper_scenario",
     "scenario_from_dict",
     "scenario_to_dict",
+    "shipped_scenarios",
 ]
 
 
@@ -252,19 +253,33 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     return plain(dataclasses.asdict(scenario))
 
 
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package (``--config NAME`` loads one)."""
+    folder = resources.files("fttpnn_pin") / "scenarios"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
 def load_scenario(path: str | Path | None = None) -> Scenario:
-    """Read a scenario TOML file; None for the shipped paper scenario.
+    """Read a scenario TOML file, or a shipped one by name; None for the paper's.
+
+    Args:
+        path: a TOML file, or the name of a shipped scenario (``paper``,
+            ``double_pendulum``, ``ur5_3dof``: :func:`shipped_scenarios`).
 
     Raises:
         ConfigError: missing file, TOML syntax error, unknown key or invalid value.
     """
-    if path is None:
-        text = (resources.files("fttpnn_pin") / "scenarios" / "paper.toml").read_text()
-        where = "paper.toml"
+    name = "paper" if path is None else str(path)
+    if name in shipped_scenarios() and not Path(name).is_file():
+        text = (resources.files("fttpnn_pin") / "scenarios" / f"{name}.toml").read_text()
+        where = f"{name}.toml"
     else:
-        p = Path(path)
+        p = Path(name)
         if not p.is_file():
-            raise ConfigError(f"scenario file not found: {p}; give an existing TOML file with --config")
+            raise ConfigError(
+                f"scenario file not found: {p}; give a TOML file or one of: "
+                f"{', '.join(shipped_scenarios())}"
+            )
         text, where = p.read_text(), str(p)
     try:
         data = tomllib.loads(text)

@@ -73,3 +73,13 @@ def test_files(tmp_path) -> None:  # noqa: ANN001
         load_scenario(bad)
     with pytest.raises(ConfigError, match="not found"):
         load_scenario(tmp_path / "missing.toml")
+
+
+def test_shipped_scenarios_by_name() -> None:
+    from fttpnn_pin.scenario import shipped_scenarios
+
+    assert {"paper", "double_pendulum", "ur5_3dof"} <= set(shipped_scenarios())
+    assert load_scenario("paper") == paper_scenario()
+    assert load_scenario("ur5_3dof").trajectory.dim == 3
+    with pytest.raises(ConfigError, match="one of: double_pendulum"):
+        load_scenario("nonesuch")

@@ -15,9 +15,7 @@ DOUBLE_PENDULUM = "package://example-robot-data/robots/double_pendulum_descripti
 
 
 def _shipped(name: str):  # noqa: ANN202
-    from importlib import resources
-
-    return load_scenario(str(resources.files("fttpnn_pin") / "scenarios" / f"{name}.toml"))
+    return load_scenario(name)
 
 
 @pytest.fixture(scope="module")
