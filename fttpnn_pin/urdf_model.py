@@ -7,6 +7,11 @@ offset tip frame, and the plane of motion. :func:`fttpnn_pin.arm.load_arm` compo
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 
@@ -57,10 +62,11 @@ def resolve_urdf_path(urdf: str | Path) -> Path:
     text = str(urdf)
     prefix = "package://example-robot-data/"
     if text.startswith(prefix):
-        return robot_data_dir().parent / text[len(prefix):]
+        return robot_data_dir().parent / text[len(prefix) :]
     if text.startswith("package://"):
         raise ModelError(
-            f"cannot resolve {text}: only package://example-robot-data/... is known; give a file path"
+            f"cannot resolve {text}: only package://example-robot-data/... is known; "
+            "give a file path"
         )
     return Path(text)
 
@@ -68,33 +74,78 @@ def resolve_urdf_path(urdf: str | Path) -> Path:
 def parse_urdf(
     path: Path, with_visuals: bool
 ) -> tuple[pin.Model, pin.GeometryModel | None, tuple[str, ...]]:
-    """Parse a URDF into a model (and its visual geometry).
+    """Parse a URDF into a model (and its visual geometry), in one line or none on stderr.
+
+    What urdfdom prints while parsing is held back: on failure its first ``Error:`` line
+    joins the error message; on success it is written to ``sys.stderr`` afterwards, so a
+    warning stays visible.
 
     Returns:
         model, visual model (None unless ``with_visuals``), package folders used for meshes.
 
     Raises:
-        ModelError: missing file, or one Pinocchio cannot parse (first line of its message).
+        ModelError: missing file, a directory, or one Pinocchio cannot parse (the first line
+            of its message, and urdfdom's detail in parentheses).
     """
+    if path.is_dir():
+        raise ModelError(f"{path} is a directory, not a URDF file; give the .urdf file in it")
     if not path.is_file():
         raise ModelError(f"URDF file not found: {path}; give an existing file with --urdf")
     package_dirs: tuple[str, ...] = ()
-    try:
-        if not with_visuals:
-            return pin.buildModelFromUrdf(str(path)), None, ()
+    error: Exception | None = None
+    with _fd2_held_back() as printed:
         try:
-            # package://example-robot-data/robots/... resolves against share/
-            package_dirs = (str(robot_data_dir().parent.parent),)
-        except ModelError:
-            package_dirs = ()
-        model, _collision, visual = pin.buildModelsFromUrdf(
-            str(path), package_dirs=[*package_dirs, str(path.parent)],
-            geometry_types=[pin.GeometryType.COLLISION, pin.GeometryType.VISUAL],
-        )
-        return model, visual, package_dirs
-    except (RuntimeError, ValueError, OSError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ModelError(f"cannot parse URDF {path}: {first}") from None
+            if not with_visuals:
+                parsed = pin.buildModelFromUrdf(str(path)), None, ()
+            else:
+                try:
+                    # package://example-robot-data/robots/... resolves against share/
+                    package_dirs = (str(robot_data_dir().parent.parent),)
+                except ModelError:
+                    package_dirs = ()
+                model, _collision, visual = pin.buildModelsFromUrdf(
+                    str(path),
+                    package_dirs=[*package_dirs, str(path.parent)],
+                    geometry_types=[pin.GeometryType.COLLISION, pin.GeometryType.VISUAL],
+                )
+                parsed = model, visual, package_dirs
+        except (RuntimeError, ValueError, OSError) as exc:
+            error = exc
+    said = printed[0] if printed else ""
+    if error is not None:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        found = [ln.split(":", 1)[1].strip() for ln in said.splitlines() if ln.startswith("Error:")]
+        detail = f" ({found[0]})" if found else ""
+        raise ModelError(f"cannot parse URDF {path}: {first}{detail}") from None
+    if said:
+        sys.stderr.write(said)
+    return parsed
+
+
+@contextmanager
+def _fd2_held_back() -> Iterator[list[str]]:
+    """Send file descriptor 2 to a temporary file; on exit, the list holds what was printed.
+
+    urdfdom's C++ code prints parse errors straight to fd 2 before Pinocchio raises, so
+    redirecting ``sys.stderr`` cannot catch them. fd 2 is process-wide: whatever another
+    thread writes during the parse (milliseconds) is held back with it.
+    """
+    printed: list[str] = []
+    sys.stderr.flush()  # what Python buffered so far belongs before, not in the capture
+    try:
+        saved = os.dup(2)
+    except OSError:  # no usable fd 2: nothing to keep quiet
+        yield printed
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield printed
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            printed.append(sink.read().decode(errors="replace"))
 
 
 def check_joints(model: pin.Model, urdf: Path) -> None:
@@ -112,8 +163,11 @@ def check_joints(model: pin.Model, urdf: Path) -> None:
 
 
 def lock_joints(
-    model: pin.Model, visual: pin.GeometryModel | None, keep: tuple[str, ...],
-    locked_q: tuple[float, ...] | None, urdf: Path,
+    model: pin.Model,
+    visual: pin.GeometryModel | None,
+    keep: tuple[str, ...],
+    locked_q: tuple[float, ...] | None,
+    urdf: Path,
 ) -> tuple[pin.Model, pin.GeometryModel | None]:
     """Keep the joints named in ``keep``; lock the others at ``locked_q`` (model order) or neutral.
 
