@@ -46,9 +46,11 @@ def main() -> None:
     steps = scenario.timing.steps
     aba_calls = steps * 4 * scenario.timing.plant_substeps
     floor = aba_floor(aba_calls)
-    print(f"scenario: {args.duration:g} s at Ts = {scenario.timing.control_period * 1e3:g} ms "
-          f"-> {steps} control steps, {aba_calls} aba calls; bare-aba floor {floor:.2f} s "
-          f"({floor / aba_calls * 1e6:.2f} us/call)")
+    print(
+        f"scenario: {args.duration:g} s at Ts = {scenario.timing.control_period * 1e3:g} ms "
+        f"-> {steps} control steps, {aba_calls} aba calls; bare-aba floor {floor:.2f} s "
+        f"({floor / aba_calls * 1e6:.2f} us/call)"
+    )
     print(f"{'controller':>10}  {'wall [s]':>8}  {'RTF':>6}  {'us/step':>8}  {'x floor':>7}")
     for name in args.controllers:
         walls = []
@@ -56,7 +58,10 @@ def main() -> None:
             run = simulate(scenario, name)
             walls.append(run.wall_time)
         wall = min(walls)
-        print(f"{name:>10}  {wall:8.2f}  {args.duration / wall:6.2f}  {wall / steps * 1e6:8.1f}  {wall / floor:7.1f}")
+        print(
+            f"{name:>10}  {wall:8.2f}  {args.duration / wall:6.2f}  "
+            f"{wall / steps * 1e6:8.1f}  {wall / floor:7.1f}"
+        )
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ PAPER_GRAVITY: tuple[float, float, float] = (0.0, -9.8, 0.0)
 
 PAPER_TIP_FRAME = "tip"
 
+
 def paper_urdf() -> Path:
     """Path of the shipped URDF of the paper's arm (works from a checkout and an install)."""
     return Path(str(resources.files("fttpnn_pin") / "data" / "planar_2r.urdf"))

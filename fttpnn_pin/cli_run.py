@@ -28,13 +28,18 @@ _COLUMNS: tuple[tuple[str, str, str], ...] = (
 
 def configure_parser(parser: argparse.ArgumentParser, command: str) -> None:
     """Add the arguments of ``simulate`` or ``compare``."""
-    parser.add_argument("--config", metavar="FILE.toml", help="scenario file (default: the paper's)")
+    parser.add_argument(
+        "--config", metavar="FILE.toml", help="scenario file (default: the paper's)"
+    )
     if command == "simulate":
         parser.add_argument("--controller", choices=CONTROLLERS, default="fttpnn")
     parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
     parser.add_argument("--out", metavar="DIR", help=f"output folder (default: results/{command})")
     parser.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a scenario value, e.g. --set fttpnn.K=40 (repeatable)",
     )
 
@@ -55,18 +60,29 @@ def format_table(summaries: list[dict[str, Any]]) -> str:
         cells = [str(s["controller"])]
         for key, _, fmt in _COLUMNS:
             v = s.get(key)
-            cells.append("never" if v is None and key == "settling_time" else "-" if v is None else fmt.format(v))
+            cells.append(
+                "never"
+                if v is None and key == "settling_time"
+                else "-"
+                if v is None
+                else fmt.format(v)
+            )
         rows.append(cells)
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in [head, *rows]]
+    lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in [head, *rows]]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
 
-def _progress(label: str):  # noqa: ANN202
+def _progress(label: str):
     def report(fraction: float) -> None:
         if sys.stderr.isatty():
-            print(f"\r{label}: {100 * fraction:5.1f} %", end="" if fraction < 1 else "\n", file=sys.stderr)
+            print(
+                f"\r{label}: {100 * fraction:5.1f} %",
+                end="" if fraction < 1 else "\n",
+                file=sys.stderr,
+            )
+
     return report
 
 
@@ -85,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
         target = out if args.command == "simulate" else out / name
         path = result.save(target, summary)
         summaries.append(summary)
-        print(f"{name}: {result.meta['duration']:.4g} s simulated in {result.wall_time:.2f} s -> {path}")
+        print(
+            f"{name}: {result.meta['duration']:.4g} s simulated "
+            f"in {result.wall_time:.2f} s -> {path}"
+        )
     print(format_table(summaries))
     return 0

@@ -28,7 +28,9 @@ def _check_positive(
         ok = value >= 0 if f.name in allow_zero else value > 0
         if not (math.isfinite(value) and ok):
             need = ">= 0" if f.name in allow_zero else "> 0"
-            raise ConfigError(f"{section}.{f.name} = {value} must be finite and {need}", key=f"{section}.{f.name}")
+            raise ConfigError(
+                f"{section}.{f.name} = {value} must be finite and {need}", key=f"{section}.{f.name}"
+            )
 
 
 @dataclass(frozen=True)
@@ -67,9 +69,13 @@ class FttpnnGains:
             self, "fttpnn", allow_zero=("Es", "A", "B", "C"), signed=("centre_min", "centre_max")
         )
         if not isinstance(self.nodes, int) or self.nodes < 1:
-            raise ConfigError(f"fttpnn.nodes = {self.nodes} must be an integer >= 1", key="fttpnn.nodes")
+            raise ConfigError(
+                f"fttpnn.nodes = {self.nodes} must be an integer >= 1", key="fttpnn.nodes"
+            )
         if not self.centre_max >= self.centre_min:
-            raise ConfigError("fttpnn.centre_max must be >= fttpnn.centre_min", key="fttpnn.centre_max")
+            raise ConfigError(
+                "fttpnn.centre_max must be >= fttpnn.centre_min", key="fttpnn.centre_max"
+            )
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,9 @@ def _estimate_errors(run: Run, after: float) -> dict[str, float] | None:
     return out
 
 
-def summarize(run: Run, band: float | None = None, preset_time: float | None = None) -> dict[str, Any]:
+def summarize(
+    run: Run, band: float | None = None, preset_time: float | None = None
+) -> dict[str, Any]:
     """The summary written as ``summary.json``.
 
     Args:

@@ -22,7 +22,11 @@ MIN_CONDITION = 0.05
 
 
 def check_path(
-    arm: Arm, trajectory: Circle, q0: np.ndarray, duration: float, samples: int = 400,
+    arm: Arm,
+    trajectory: Circle,
+    q0: np.ndarray,
+    duration: float,
+    samples: int = 400,
     min_condition: float = MIN_CONDITION,
 ) -> float:
     """Follow the reference and return the worst sigma_min/sigma_max of J along it.
@@ -55,7 +59,8 @@ def check_path(
         point = np.round(xd[k], 6).tolist()
         if np.max(np.abs(err)) > 1e-6:
             raise ConfigError(
-                f"the reference leaves the reachable workspace at t = {t[k]:.4g} s (x_d = {point}); "
+                f"the reference leaves the reachable workspace at t = {t[k]:.4g} s "
+                f"(x_d = {point}); "
                 "shrink or move the trajectory",
                 key="trajectory",
             )

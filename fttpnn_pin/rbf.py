@@ -65,7 +65,7 @@ def estimates(
         s_big: basis at Phi = [phi; dphi], (l,).
     """
     m = m_w.shape[0]
-    l = s_phi.shape[0]
+    nodes = s_phi.shape[0]
     hx = np.zeros((m, m))
     cx = np.zeros((m, m))
     gx = np.zeros(m)
@@ -73,13 +73,13 @@ def estimates(
         for j in range(m):
             h = 0.0
             c = 0.0
-            for q in range(l):
+            for q in range(nodes):
                 h += theta[k, j, q] * s_phi[q]
                 c += n_w[k, j, q] * s_big[q]
             hx[k, j] = h
             cx[k, j] = c
         g = 0.0
-        for q in range(l):
+        for q in range(nodes):
             g += m_w[k, q] * s_phi[q]
         gx[k] = g
     return hx, cx, gx
@@ -113,15 +113,15 @@ def adapt(
         dt: control period [s].
     """
     m = m_w.shape[0]
-    l = s_phi.shape[0]
+    nodes = s_phi.shape[0]
     for k in range(m):
         rk = r[k] * dt
         for j in range(m):
             fa = gain_a * rk * ddxr[j]
             fb = gain_b * rk * dxr[j]
-            for q in range(l):
+            for q in range(nodes):
                 theta[k, j, q] += fa * s_phi[q]
                 n_w[k, j, q] += fb * s_big[q]
         fc = gain_c * rk
-        for q in range(l):
+        for q in range(nodes):
             m_w[k, q] += fc * s_phi[q]

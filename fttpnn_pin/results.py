@@ -37,7 +37,18 @@ from .errors import RunFileError
 __all__ = ["REQUIRED_ARRAYS", "Run", "load_run"]
 
 REQUIRED_ARRAYS: tuple[str, ...] = (
-    "t", "q", "dq", "tau", "x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi", "eps",
+    "t",
+    "q",
+    "dq",
+    "tau",
+    "x",
+    "dx",
+    "xd",
+    "dxd",
+    "e",
+    "bound_lo",
+    "bound_hi",
+    "eps",
 )
 
 
@@ -138,7 +149,9 @@ def load_run(path: str | Path) -> Run:
     if p.is_dir():
         p = p / "run.npz"
     if not p.is_file():
-        raise RunFileError(f"run file not found: {p}; give a run.npz written by `fttpnn-pin simulate`")
+        raise RunFileError(
+            f"run file not found: {p}; give a run.npz written by `fttpnn-pin simulate`"
+        )
     try:
         with np.load(p, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files if k != "meta"}
@@ -148,5 +161,7 @@ def load_run(path: str | Path) -> Run:
     except RunFileError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as exc:
-        raise RunFileError(f"{p} is not a readable run file ({type(exc).__name__}); re-run the simulation") from None
+        raise RunFileError(
+            f"{p} is not a readable run file ({type(exc).__name__}); re-run the simulation"
+        ) from None
     return Run(arrays=arrays, meta=meta)

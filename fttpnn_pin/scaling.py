@@ -49,8 +49,13 @@ def scale_scenario(scenario: Scenario, length: float, mass: float) -> Scenario:
         funnel=dataclasses.replace(f, beta0=f.beta0 * s, beta_inf=f.beta_inf * s),
         evaluation=dataclasses.replace(scenario.evaluation, band=scenario.evaluation.band * s),
         fttpnn=dataclasses.replace(
-            g, K=g.K * mu, Es=g.Es * mu * s, Lambda=g.Lambda * s,
-            A=g.A * mu / s**2, B=g.B * mu / s**2, C=g.C * mu / s,
+            g,
+            K=g.K * mu,
+            Es=g.Es * mu * s,
+            Lambda=g.Lambda * s,
+            A=g.A * mu / s**2,
+            B=g.B * mu / s**2,
+            C=g.C * mu / s,
         ),
         pid=dataclasses.replace(p, kp=p.kp * mu, ki=p.ki * mu, kd=p.kd * mu),
         robust=dataclasses.replace(r, K=r.K * mu, Es=r.Es * mu * s),
@@ -58,11 +63,14 @@ def scale_scenario(scenario: Scenario, length: float, mass: float) -> Scenario:
     )
 
 
-def workspace_inertia_scale(arm: Arm, q: np.ndarray, reference: Arm, q_reference: np.ndarray) -> float:
+def workspace_inertia_scale(
+    arm: Arm, q: np.ndarray, reference: Arm, q_reference: np.ndarray
+) -> float:
     """mu: geometric-mean eigenvalue of H_x(q) over that of ``reference`` at ``q_reference``.
 
     For the paper's arm at its x(0) the reference value is 1.48 kg (eigenvalues 0.76, 2.9).
     """
+
     def size(a: Arm, qq: np.ndarray) -> float:
         hx, _cx, _gx = pinocchio_workspace_dynamics(a, a.new_data(), qq, np.zeros(a.n))
         eig = np.linalg.eigvalsh(0.5 * (hx + hx.T))

@@ -63,7 +63,9 @@ class ArmConfig:
 
     def __post_init__(self) -> None:
         if self.gravity and (len(self.gravity) != 3 or not all(map(math.isfinite, self.gravity))):
-            raise ConfigError(f"arm.gravity must be 3 finite numbers, got {list(self.gravity)}", key="arm.gravity")
+            raise ConfigError(
+                f"arm.gravity must be 3 finite numbers, got {list(self.gravity)}", key="arm.gravity"
+            )
 
 
 @dataclass(frozen=True)
@@ -83,7 +85,9 @@ class InitialState:
 
     def __post_init__(self) -> None:
         if len(self.dx0) != len(self.x0):
-            raise ConfigError("initial.dx0 must have as many components as initial.x0", key="initial.dx0")
+            raise ConfigError(
+                "initial.dx0 must have as many components as initial.x0", key="initial.dx0"
+            )
         if not all(map(math.isfinite, (*self.x0, *self.dx0, *self.q_guess))):
             raise ConfigError("initial.x0, dx0 and q_guess must be finite", key="initial")
 
@@ -110,7 +114,9 @@ class Timing:
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"timing.{name} = {value} must be > 0 [s]", key=f"timing.{name}")
         if self.control_period > self.duration:
-            raise ConfigError("timing.control_period must not exceed timing.duration", key="timing.control_period")
+            raise ConfigError(
+                "timing.control_period must not exceed timing.duration", key="timing.control_period"
+            )
         if not isinstance(self.plant_substeps, int) or self.plant_substeps < 1:
             raise ConfigError(
                 f"timing.plant_substeps = {self.plant_substeps} must be an integer >= 1",
@@ -120,7 +126,7 @@ class Timing:
     @property
     def steps(self) -> int:
         """Number of control periods in the run."""
-        return int(round(self.duration / self.control_period))
+        return round(self.duration / self.control_period)
 
 
 @dataclass(frozen=True)
@@ -152,7 +158,9 @@ class Evaluation:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.band) and self.band > 0):
-            raise ConfigError(f"evaluation.band = {self.band} must be > 0 [m]", key="evaluation.band")
+            raise ConfigError(
+                f"evaluation.band = {self.band} must be > 0 [m]", key="evaluation.band"
+            )
 
 
 @dataclass(frozen=True)
@@ -197,7 +205,7 @@ _SECTIONS: dict[str, type] = {
 
 
 def _coerce(cls: type, key: str, value: Any) -> Any:
-    """TOML value -> dataclass field value (lists to tuples, ints to floats where a float is due)."""
+    """TOML value -> dataclass field value (lists to tuples, ints to floats where due)."""
     default = next(f for f in dataclasses.fields(cls) if f.name == key).default
     if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
         return tuple(value)
@@ -223,7 +231,10 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
             kwargs["name"] = str(value)
             continue
         if section not in _SECTIONS:
-            raise ConfigError(f"unknown scenario section '{section}'; known: name, {', '.join(_SECTIONS)}", key=section)
+            raise ConfigError(
+                f"unknown scenario section '{section}'; known: name, {', '.join(_SECTIONS)}",
+                key=section,
+            )
         if not isinstance(value, dict):
             raise ConfigError(f"scenario section '{section}' must be a table", key=section)
         cls = _SECTIONS[section]
@@ -231,7 +242,8 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
         unknown = sorted(set(value) - names)
         if unknown:
             raise ConfigError(
-                f"unknown key '{section}.{unknown[0]}'; known in [{section}]: {', '.join(sorted(names))}",
+                f"unknown key '{section}.{unknown[0]}'; "
+                f"known in [{section}]: {', '.join(sorted(names))}",
                 key=f"{section}.{unknown[0]}",
             )
         try:
@@ -243,6 +255,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """Plain, JSON- and TOML-friendly dict of a scenario (tuples become lists)."""
+
     def plain(obj: Any) -> Any:
         if isinstance(obj, tuple):
             return [plain(v) for v in obj]
@@ -304,7 +317,9 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
         key, sep, raw = item.partition("=")
         section, dot, name = key.strip().partition(".")
         if not sep or not dot or not name:
-            raise ConfigError(f"override '{item}' must look like section.key=value, e.g. fttpnn.K=40")
+            raise ConfigError(
+                f"override '{item}' must look like section.key=value, e.g. fttpnn.K=40"
+            )
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:

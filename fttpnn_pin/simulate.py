@@ -101,22 +101,31 @@ def make_reference(scenario: Scenario) -> Reference:
     t = np.arange(timing.steps + 1) * ts
     xd, dxd, ddxd = scenario.trajectory.evaluate(t)
     beta, beta_dot = Funnel(scenario.funnel).schedule(t)
-    return Reference(t=t, xd=xd, dxd=dxd, ddxd=ddxd, beta=beta, beta_dot=beta_dot, control_period=ts)
+    return Reference(
+        t=t, xd=xd, dxd=dxd, ddxd=ddxd, beta=beta, beta_dot=beta_dot, control_period=ts
+    )
 
 
 @njit(cache=True)
-def _stage(q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray, h: float):  # pragma: no cover
+def _stage(
+    q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray, h: float
+):  # pragma: no cover
     return q + h * v, dq + h * a
 
 
 @njit(cache=True)
-def _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # noqa: ANN001  # pragma: no cover
+def _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # pragma: no cover
     h6 = h / 6.0
     return q + h6 * (dq + 2.0 * (v2 + v3) + v4), dq + h6 * (a1 + 2.0 * (a2 + a3) + a4)
 
 
 def rk4_step(
-    arm: Arm, data: pin.Data, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, h: float,
+    arm: Arm,
+    data: pin.Data,
+    q: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    h: float,
     damping: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One classical RK4 step [h in s] of (q, dq) under constant torque, on ``pinocchio.aba``.
@@ -193,7 +202,9 @@ def simulate(
     """
     arm = arm or arm_for(scenario)
     if arm.m != arm.n:
-        raise ConfigError(f"the arm has {arm.n} joints but {arm.m} workspace coordinates; J must be square")
+        raise ConfigError(
+            f"the arm has {arm.n} joints but {arm.m} workspace coordinates; J must be square"
+        )
     ref = make_reference(scenario)
     ctrl = build_controller(controller, scenario, arm)
     q, dq = _initial_state(scenario, arm)
@@ -207,21 +218,25 @@ def simulate(
     n, m, ts = arm.n, arm.m, ref.control_period
     substeps = scenario.timing.plant_substeps
     h = ts / substeps
-    log_every = max(1, int(round(scenario.timing.model_log_period / ts)))
+    log_every = max(1, round(scenario.timing.model_log_period / ts))
     rows = steps + 1
     log = {k: np.empty((rows, n)) for k in ("q", "dq", "tau")}
     log.update({k: np.empty((rows, m)) for k in ("x", "dx")})
     eps_log = np.empty((rows, m)) if controller == "fttpnn" else None
     k_model = np.arange(0, rows, log_every)
     model_log = {
-        "Hx_true": np.empty((k_model.size, m, m)), "Cx_true": np.empty((k_model.size, m, m)),
+        "Hx_true": np.empty((k_model.size, m, m)),
+        "Cx_true": np.empty((k_model.size, m, m)),
         "gx_true": np.empty((k_model.size, m)),
     }
     if controller == "fttpnn":
-        model_log.update({
-            "Hx_hat": np.empty((k_model.size, m, m)), "Cx_hat": np.empty((k_model.size, m, m)),
-            "gx_hat": np.empty((k_model.size, m)),
-        })
+        model_log.update(
+            {
+                "Hx_hat": np.empty((k_model.size, m, m)),
+                "Cx_hat": np.empty((k_model.size, m, m)),
+                "gx_hat": np.empty((k_model.size, m)),
+            }
+        )
     kin_data, plant_data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
     max_tau, max_speed = scenario.guard.max_torque, scenario.guard.max_joint_speed
     damping = np.array(arm.model.damping, dtype=float)
@@ -233,7 +248,9 @@ def simulate(
         tau = ctrl.torque(k, q, dq, x, dx, J, Jdot)
         peak = np.abs(tau).max()
         if not peak <= max_tau:  # also catches NaN
-            raise SimulationDiverged(ref.t[k], k, f"|tau| = {peak:.3g} N m exceeds guard.max_torque = {max_tau:.3g}")
+            raise SimulationDiverged(
+                ref.t[k], k, f"|tau| = {peak:.3g} N m exceeds guard.max_torque = {max_tau:.3g}"
+            )
         log["q"][k], log["dq"][k], log["tau"][k], log["x"][k], log["dx"][k] = q, dq, tau, x, dx
         if eps_log is not None:
             eps_log[k] = ctrl.transformed_error()  # type: ignore[assignment]
@@ -243,11 +260,11 @@ def simulate(
                 truth = pinocchio_workspace_dynamics(arm, truth_data, q, dq)
             except np.linalg.LinAlgError:
                 raise SimulationDiverged(ref.t[k], k, "the Jacobian is singular") from None
-            for name, value in zip(("Hx_true", "Cx_true", "gx_true"), truth):
+            for name, value in zip(("Hx_true", "Cx_true", "gx_true"), truth, strict=True):
                 model_log[name][j] = value
             est = ctrl.estimates()
             if est is not None:
-                for name, value in zip(("Hx_hat", "Cx_hat", "gx_hat"), est):
+                for name, value in zip(("Hx_hat", "Cx_hat", "gx_hat"), est, strict=True):
                     model_log[name][j] = value
         if k == steps:
             break
@@ -257,7 +274,9 @@ def simulate(
         # A NaN anywhere in an RK4 stage reaches dq, and NaN fails every comparison.
         if not speed <= max_speed:
             raise SimulationDiverged(
-                ref.t[k + 1], k + 1, f"|dq| = {speed:.3g} rad/s exceeds guard.max_joint_speed = {max_speed:.3g}"
+                ref.t[k + 1],
+                k + 1,
+                f"|dq| = {speed:.3g} rad/s exceeds guard.max_joint_speed = {max_speed:.3g}",
             )
         if progress is not None and k % report_every == 0:
             progress(k / steps)
@@ -270,8 +289,16 @@ def simulate(
     lo, hi = np.repeat(lo[:, None], m, axis=1), np.repeat(hi[:, None], m, axis=1)
     eps = eps_log if eps_log is not None else funnel.transform(e, ref.beta[:, None])
     arrays = {
-        "t": ref.t, **log, "xd": ref.xd, "dxd": ref.dxd, "e": e, "bound_lo": lo, "bound_hi": hi,
-        "eps": eps, "t_model": ref.t[k_model], **model_log,
+        "t": ref.t,
+        **log,
+        "xd": ref.xd,
+        "dxd": ref.dxd,
+        "e": e,
+        "bound_lo": lo,
+        "bound_hi": hi,
+        "eps": eps,
+        "t_model": ref.t[k_model],
+        **model_log,
     }
     meta = {
         "controller": controller,

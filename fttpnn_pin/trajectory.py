@@ -45,11 +45,17 @@ class Circle:
                 key="trajectory.centre",
             )
         if not (math.isfinite(self.radius) and self.radius > 0):
-            raise ConfigError(f"trajectory.radius = {self.radius} must be > 0 [m]", key="trajectory.radius")
+            raise ConfigError(
+                f"trajectory.radius = {self.radius} must be > 0 [m]", key="trajectory.radius"
+            )
         if not (math.isfinite(self.angular_rate) and math.isfinite(self.phase)):
             raise ConfigError("trajectory.angular_rate and phase must be finite", key="trajectory")
         u, v = self.directions()
-        if abs(np.linalg.norm(u) - 1) > 1e-9 or abs(np.linalg.norm(v) - 1) > 1e-9 or abs(u @ v) > 1e-9:
+        if (
+            abs(np.linalg.norm(u) - 1) > 1e-9
+            or abs(np.linalg.norm(v) - 1) > 1e-9
+            or abs(u @ v) > 1e-9
+        ):
             raise ConfigError(
                 "trajectory.u and trajectory.v must be orthonormal and of the centre's length",
                 key="trajectory.u",
@@ -68,7 +74,8 @@ class Circle:
         v = eye[1] if self.v is None else np.asarray(self.v, dtype=float)
         if u.shape != (m,) or v.shape != (m,):
             raise ConfigError(
-                f"trajectory.u and trajectory.v need {m} components like the centre", key="trajectory.u"
+                f"trajectory.u and trajectory.v need {m} components like the centre",
+                key="trajectory.u",
             )
         return u, v
 

@@ -11,10 +11,24 @@ from fttpnn_pin.cli import main
 from fttpnn_pin.results import load_run
 
 
-def test_simulate_writes_run_and_summary(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_simulate_writes_run_and_summary(tmp_path, capsys) -> None:
     out = tmp_path / "r"
-    assert main(["simulate", "--controller", "pid", "--duration", "0.05", "--out", str(out),
-                 "--set", "pid.kp=500"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--controller",
+                "pid",
+                "--duration",
+                "0.05",
+                "--out",
+                str(out),
+                "--set",
+                "pid.kp=500",
+            ]
+        )
+        == 0
+    )
     run = load_run(out / "run.npz")
     summary = json.loads((out / "summary.json").read_text())
     assert run.controller == "pid" and run.meta["scenario"]["pid"]["kp"] == 500.0
@@ -23,7 +37,7 @@ def test_simulate_writes_run_and_summary(tmp_path, capsys) -> None:  # noqa: ANN
     assert "settle [s]" in capsys.readouterr().out
 
 
-def test_compare_runs_every_controller(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_compare_runs_every_controller(tmp_path, capsys) -> None:
     assert main(["compare", "--duration", "0.02", "--out", str(tmp_path)]) == 0
     text = capsys.readouterr().out
     for name in ("fttpnn", "pid", "robust", "ctc"):
@@ -42,7 +56,7 @@ def test_compare_runs_every_controller(tmp_path, capsys) -> None:  # noqa: ANN00
         (["simulate", "--duration", "-1"], "timing.duration"),
     ],
 )
-def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, match) -> None:  # noqa: ANN001
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, match) -> None:
     out = tmp_path / "out"
     assert main([*args, "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -50,14 +64,14 @@ def test_bad_input_is_one_line_exit_2(tmp_path, capsys, args, match) -> None:  #
     assert not (out / "run.npz").exists()
 
 
-def test_out_is_a_file(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_out_is_a_file(tmp_path, capsys) -> None:
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["simulate", "--duration", "0.01", "--out", str(f)]) == 2
     assert "not a folder" in capsys.readouterr().err
 
 
-def test_usage_error_exit_2(capsys) -> None:  # noqa: ANN001
+def test_usage_error_exit_2(capsys) -> None:
     assert main(["simulate", "--controller", "lqr"]) == 2
     assert "invalid choice" in capsys.readouterr().err
     assert main(["--version"]) == 0

@@ -19,7 +19,7 @@ from fttpnn_pin.simulate import make_reference
 
 
 @pytest.fixture(scope="module")
-def setup():  # noqa: ANN201
+def setup():
     scenario = apply_overrides(paper_scenario(), ["timing.duration=0.01"])
     arm = load_arm()
     ref = make_reference(scenario)
@@ -30,7 +30,7 @@ def setup():  # noqa: ANN201
     return scenario, arm, ref, q, dq, x, dx, J, Jdot
 
 
-def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:  # noqa: ANN001
+def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:
     scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
     ctrl.start(ref, q)
@@ -50,7 +50,7 @@ def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:  # noqa: ANN0
     assert np.abs(ctrl.estimates()[2]).max() > 0
 
 
-def test_second_step_uses_the_learnt_terms(setup) -> None:  # noqa: ANN001
+def test_second_step_uses_the_learnt_terms(setup) -> None:
     scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
     ctrl.start(ref, q)
@@ -67,7 +67,7 @@ def test_second_step_uses_the_learnt_terms(setup) -> None:  # noqa: ANN001
     assert np.allclose(tau, want, rtol=1e-10)
 
 
-def test_raw_error_variant_and_saturation(setup) -> None:  # noqa: ANN001
+def test_raw_error_variant_and_saturation(setup) -> None:
     import dataclasses
 
     scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
@@ -85,7 +85,7 @@ def test_raw_error_variant_and_saturation(setup) -> None:  # noqa: ANN001
     assert np.sign(eps).tolist() == [-1.0, 1.0]
 
 
-def test_pid_integrates_after_each_torque(setup) -> None:  # noqa: ANN001
+def test_pid_integrates_after_each_torque(setup) -> None:
     scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = PidController(scenario.pid)
     ctrl.start(ref, q)
@@ -94,11 +94,13 @@ def test_pid_integrates_after_each_torque(setup) -> None:  # noqa: ANN001
     assert np.allclose(ctrl.torque(0, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e0 + g.kd * de0))
     e1, de1 = ref.xd[1] - x, ref.dxd[1] - dx
     integral = ref.control_period * e0
-    assert np.allclose(ctrl.torque(1, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e1 + g.ki * integral + g.kd * de1))
+    assert np.allclose(
+        ctrl.torque(1, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e1 + g.ki * integral + g.kd * de1)
+    )
     assert ctrl.estimates() is None and ctrl.transformed_error() is None
 
 
-def test_robust_is_K_r_plus_sign(setup) -> None:  # noqa: ANN001
+def test_robust_is_K_r_plus_sign(setup) -> None:
     scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = RobustController(scenario.robust)
     ctrl.start(ref, q)
@@ -107,7 +109,7 @@ def test_robust_is_K_r_plus_sign(setup) -> None:  # noqa: ANN001
     assert np.allclose(ctrl.torque(2, q, dq, x, dx, J, Jdot), J.T @ (g.K * r + g.Es * np.sign(r)))
 
 
-def test_computed_torque_imposes_the_commanded_acceleration(setup) -> None:  # noqa: ANN001
+def test_computed_torque_imposes_the_commanded_acceleration(setup) -> None:
     scenario, arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = ComputedTorqueController(scenario.ctc, arm)
     ctrl.start(ref, q)

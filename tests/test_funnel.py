@@ -53,7 +53,9 @@ def test_beta_dot_matches_finite_difference(params: FunnelParams, frac: float) -
 def test_beta_dot_is_continuous_at_T(params: FunnelParams) -> None:
     # rho(T) > 1/2 makes the exponent > 1, so dbeta/dt -> 0 as t -> T (no kink for dx_r).
     f = Funnel(params)
-    assert abs(f.beta_dot(params.T * (1 - 1e-6))) < 1e-3 * (params.beta0 - params.beta_inf) / params.T
+    assert (
+        abs(f.beta_dot(params.T * (1 - 1e-6))) < 1e-3 * (params.beta0 - params.beta_inf) / params.T
+    )
 
 
 def test_schedule_equals_scalar_functions() -> None:
@@ -99,6 +101,7 @@ def test_transform_rate_matches_finite_difference(
     f = Funnel(params)
     T = params.T
     t = t0 * T
+
     # e(t) = amp * beta(t) * eta_hi * sin(w t) stays inside the funnel
     def e_of(s: float) -> float:
         return amp * f.beta(s) * min(params.eta_hi, params.eta_lo) * math.sin(w * s + 0.3)
@@ -109,7 +112,9 @@ def test_transform_rate_matches_finite_difference(
     eps_of = lambda s: f.transform(np.array([e_of(s)]), f.beta(s))[0]  # noqa: E731
     fd = (eps_of(t + h) - eps_of(lo)) / (t + h - lo)
     eps = eps_of(t)
-    rate = f.transform_rate(np.array([eps]), np.array([e_of(t)]), np.array([de]), f.beta(t), f.beta_dot(t))[0]
+    rate = f.transform_rate(
+        np.array([eps]), np.array([e_of(t)]), np.array([de]), f.beta(t), f.beta_dot(t)
+    )[0]
     assert rate == pytest.approx(fd, rel=1e-4, abs=1e-6)
 
 

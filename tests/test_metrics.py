@@ -12,7 +12,12 @@ from fttpnn_pin.results import REQUIRED_ARRAYS, Run
 def _run(e: np.ndarray, ts: float = 0.01, bound: float = 0.1) -> Run:
     n = e.shape[0]
     arrays = {k: np.zeros((n, 2)) for k in REQUIRED_ARRAYS}
-    arrays.update(t=np.arange(n) * ts, e=e, bound_lo=-bound * np.ones((n, 2)), bound_hi=bound * np.ones((n, 2)))
+    arrays.update(
+        t=np.arange(n) * ts,
+        e=e,
+        bound_lo=-bound * np.ones((n, 2)),
+        bound_hi=bound * np.ones((n, 2)),
+    )
     arrays["tau"] = np.column_stack([np.arange(n, dtype=float), -2.0 * np.ones(n)])
     meta = {"controller": "x", "control_period": ts, "scenario": {"funnel": {"T": 0.5}}}
     return Run(arrays, meta)
@@ -44,7 +49,15 @@ def test_estimate_errors() -> None:
     run = _run(np.zeros((11, 2)))
     tm = np.linspace(0, 0.1, 11)
     true = np.ones((11, 2, 2))
-    arrays = dict(run.arrays, t_model=tm, Hx_true=true, Hx_hat=1.1 * true, Cx_true=true, Cx_hat=true,
-                  gx_true=np.ones((11, 2)), gx_hat=np.zeros((11, 2)))
+    arrays = dict(
+        run.arrays,
+        t_model=tm,
+        Hx_true=true,
+        Hx_hat=1.1 * true,
+        Cx_true=true,
+        Cx_hat=true,
+        gx_true=np.ones((11, 2)),
+        gx_hat=np.zeros((11, 2)),
+    )
     s = summarize(Run(arrays, run.meta), preset_time=0.05)
     assert s["estimate_errors_after_T"] == pytest.approx({"Hx": 0.1, "Cx": 0.0, "gx": 1.0})

@@ -19,7 +19,7 @@ def _run() -> Run:
     return Run(arrays, {"controller": "pid", "control_period": 0.1, "scenario": {"x": [1, 2]}})
 
 
-def test_round_trip(tmp_path) -> None:  # noqa: ANN001
+def test_round_trip(tmp_path) -> None:
     run = _run()
     path = run.save(tmp_path, {"rms": 1.5})
     back = load_run(path)
@@ -33,7 +33,7 @@ def test_round_trip(tmp_path) -> None:  # noqa: ANN001
     assert oct(os.stat(path).st_mode & 0o777) != "0o600"
 
 
-def test_bytes_do_not_depend_on_time(tmp_path) -> None:  # noqa: ANN001
+def test_bytes_do_not_depend_on_time(tmp_path) -> None:
     a = _run().save(tmp_path / "a").read_bytes()
     os.utime(tmp_path / "a" / "run.npz", (0, 0))
     b = _run().save(tmp_path / "b").read_bytes()
@@ -45,7 +45,7 @@ def test_missing_arrays_rejected() -> None:
         Run({"t": np.zeros(3)}, {})
 
 
-def test_bad_files(tmp_path) -> None:  # noqa: ANN001
+def test_bad_files(tmp_path) -> None:
     with pytest.raises(RunFileError, match="not found"):
         load_run(tmp_path / "nope.npz")
     junk = tmp_path / "junk.npz"
@@ -58,10 +58,10 @@ def test_bad_files(tmp_path) -> None:  # noqa: ANN001
         load_run(nometa)
 
 
-def test_failed_write_leaves_nothing(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+def test_failed_write_leaves_nothing(tmp_path, monkeypatch) -> None:
     import fttpnn_pin.results as results
 
-    def boom(handle, payload):  # noqa: ANN001, ANN202
+    def boom(handle, payload):
         handle.write(b"partial")
         raise OSError("disk full")
 

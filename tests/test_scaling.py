@@ -14,7 +14,7 @@ from fttpnn_pin.scaling import scale_scenario, workspace_inertia_scale
 from fttpnn_pin.simulate import arm_for
 
 
-def _shipped(name: str):  # noqa: ANN202
+def _shipped(name: str):
     return load_scenario(str(resources.files("fttpnn_pin") / "scenarios" / f"{name}.toml"))
 
 
@@ -30,19 +30,31 @@ def test_loop_stiffness_is_invariant() -> None:
     stiff = lambda x: x.fttpnn.Lambda / (x.funnel.eta_hi * x.funnel.beta_inf)  # noqa: E731
     assert stiff(t) == pytest.approx(stiff(s))
     assert t.evaluation.band == pytest.approx(0.003)
-    assert t.fttpnn.A == pytest.approx(2.0 * 0.3 / 0.01)
+    assert pytest.approx(2.0 * 0.3 / 0.01) == t.fttpnn.A
 
 
-@pytest.mark.parametrize(("name", "length", "mass"), [("double_pendulum", 0.1, 0.138), ("ur5_3dof", 0.2, 5.0)])
+@pytest.mark.parametrize(
+    ("name", "length", "mass"), [("double_pendulum", 0.1, 0.138), ("ur5_3dof", 0.2, 5.0)]
+)
 def test_shipped_scenarios_follow_the_rule(name: str, length: float, mass: float) -> None:
     shipped = _shipped(name)
-    scaled = scale_scenario(dataclasses.replace(shipped, fttpnn=paper_scenario().fttpnn,
-                                                funnel=paper_scenario().funnel,
-                                                evaluation=paper_scenario().evaluation,
-                                                pid=paper_scenario().pid,
-                                                robust=paper_scenario().robust), length, mass)
+    scaled = scale_scenario(
+        dataclasses.replace(
+            shipped,
+            fttpnn=paper_scenario().fttpnn,
+            funnel=paper_scenario().funnel,
+            evaluation=paper_scenario().evaluation,
+            pid=paper_scenario().pid,
+            robust=paper_scenario().robust,
+        ),
+        length,
+        mass,
+    )
     for section in ("fttpnn", "funnel", "evaluation", "pid", "robust"):
-        a, b = dataclasses.asdict(getattr(shipped, section)), dataclasses.asdict(getattr(scaled, section))
+        a, b = (
+            dataclasses.asdict(getattr(shipped, section)),
+            dataclasses.asdict(getattr(scaled, section)),
+        )
         for key, value in a.items():
             if isinstance(value, float):
                 assert value == pytest.approx(b[key], rel=0.01), f"{name}: {section}.{key}"

@@ -19,7 +19,16 @@ from fttpnn_pin.scenario import (
 def test_paper_scenario_has_the_papers_values() -> None:
     s = paper_scenario()
     g = s.fttpnn
-    assert (g.K, g.Es, g.Lambda, g.A, g.B, g.C, g.nodes, g.width) == (30, 0.5, 15, 2.0, 0.10, 5.0, 7, 10)
+    assert (g.K, g.Es, g.Lambda, g.A, g.B, g.C, g.nodes, g.width) == (
+        30,
+        0.5,
+        15,
+        2.0,
+        0.10,
+        5.0,
+        7,
+        10,
+    )
     assert (g.centre_min, g.centre_max) == (-1.5, 1.5)
     assert s.trajectory.centre == (1.0, 1.0) and s.trajectory.radius == 0.5
     assert s.initial.x0 == (1.0, 1.0) and s.initial.dx0 == (0.0, 0.0)
@@ -35,7 +44,10 @@ def test_dict_round_trip_and_replace() -> None:
 
 
 def test_overrides() -> None:
-    s = apply_overrides(paper_scenario(), ["fttpnn.K=40", "funnel.T=2", "arm.urdf=/a b.urdf", "fttpnn.transform=false"])
+    s = apply_overrides(
+        paper_scenario(),
+        ["fttpnn.K=40", "funnel.T=2", "arm.urdf=/a b.urdf", "fttpnn.transform=false"],
+    )
     assert s.fttpnn.K == 40.0 and isinstance(s.fttpnn.K, float)
     assert s.funnel.T == 2.0 and s.arm.urdf == "/a b.urdf" and s.fttpnn.transform is False
 
@@ -61,7 +73,7 @@ def test_bad_overrides_name_the_problem(override: str, match: str) -> None:
     assert "\n" not in str(info.value)
 
 
-def test_files(tmp_path) -> None:  # noqa: ANN001
+def test_files(tmp_path) -> None:
     good = tmp_path / "s.toml"
     good.write_text('name = "mine"\n[funnel]\nT = 2\n[timing]\nduration = 3.0\n')
     s = load_scenario(good)

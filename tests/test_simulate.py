@@ -14,12 +14,12 @@ from fttpnn_pin.simulate import simulate
 
 
 @pytest.fixture(scope="module")
-def short_run():  # noqa: ANN201
+def short_run():
     scenario = apply_overrides(paper_scenario(), ["timing.duration=0.4"])
     return simulate(scenario, "fttpnn")
 
 
-def test_fttpnn_holds_the_funnel_and_converges(short_run) -> None:  # noqa: ANN001
+def test_fttpnn_holds_the_funnel_and_converges(short_run) -> None:
     run = short_run
     e = run.e
     assert np.all((e > run.bound_lo) & (e < run.bound_hi))
@@ -32,7 +32,7 @@ def test_fttpnn_holds_the_funnel_and_converges(short_run) -> None:  # noqa: ANN0
     assert s["funnel_violations"] == 0
 
 
-def test_run_file_reintegrates(short_run, tmp_path) -> None:  # noqa: ANN001
+def test_run_file_reintegrates(short_run, tmp_path) -> None:
     """Someone with only Pinocchio and run.npz lands on the next recorded state."""
     short_run.save(tmp_path)
     run = load_run(tmp_path / "run.npz")
@@ -57,10 +57,20 @@ def test_run_file_reintegrates(short_run, tmp_path) -> None:  # noqa: ANN001
     assert run.t[1] - run.t[0] == pytest.approx(meta["control_period"])
 
 
-def test_meta_names_everything(short_run) -> None:  # noqa: ANN001
+def test_meta_names_everything(short_run) -> None:
     meta = short_run.meta
-    for key in ("controller", "control_period", "plant_substeps", "plant_integrator", "urdf",
-                "tip_frame", "gravity", "workspace_rows", "scenario", "version"):
+    for key in (
+        "controller",
+        "control_period",
+        "plant_substeps",
+        "plant_integrator",
+        "urdf",
+        "tip_frame",
+        "gravity",
+        "workspace_rows",
+        "scenario",
+        "version",
+    ):
         assert key in meta
     assert meta["gravity"] == [0.0, -9.8, 0.0]
     assert meta["workspace_rows"] == [0, 1]
@@ -83,7 +93,9 @@ def test_plant_integration_is_converged() -> None:
 
 def test_divergence_stops_with_the_time(tmp_path) -> None:
     # 1 ms is far too slow a rate for the paper's stiff loop (measured.md)
-    scenario = apply_overrides(paper_scenario(), ["timing.duration=1.0", "timing.control_period=1e-3"])
+    scenario = apply_overrides(
+        paper_scenario(), ["timing.duration=1.0", "timing.control_period=1e-3"]
+    )
     with pytest.raises(SimulationDiverged) as info:
         simulate(scenario, "fttpnn")
     assert 0 < info.value.time < 1.0

@@ -18,8 +18,17 @@ def test_paper_circle() -> None:
 
 @pytest.mark.parametrize(
     "circle",
-    [Circle(), Circle(centre=(0.1, 0.2, 0.3), radius=0.1, angular_rate=2.0, phase=0.4,
-                      u=(0.0, 1.0, 0.0), v=(0.0, 0.0, 1.0))],
+    [
+        Circle(),
+        Circle(
+            centre=(0.1, 0.2, 0.3),
+            radius=0.1,
+            angular_rate=2.0,
+            phase=0.4,
+            u=(0.0, 1.0, 0.0),
+            v=(0.0, 0.0, 1.0),
+        ),
+    ],
 )
 def test_derivatives(circle: Circle) -> None:
     t = np.linspace(0, 3, 31)

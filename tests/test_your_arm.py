@@ -11,15 +11,17 @@ from fttpnn_pin import apply_overrides, load_arm, load_scenario, simulate, summa
 from fttpnn_pin.errors import ModelError
 from fttpnn_pin.simulate import arm_for, arm_from_meta
 
-DOUBLE_PENDULUM = "package://example-robot-data/robots/double_pendulum_description/urdf/double_pendulum.urdf"
+DOUBLE_PENDULUM = (
+    "package://example-robot-data/robots/double_pendulum_description/urdf/double_pendulum.urdf"
+)
 
 
-def _shipped(name: str):  # noqa: ANN202
+def _shipped(name: str):
     return load_scenario(name)
 
 
 @pytest.fixture(scope="module")
-def pendulum_run():  # noqa: ANN201
+def pendulum_run():
     return simulate(apply_overrides(_shipped("double_pendulum"), ["timing.duration=1.5"]), "fttpnn")
 
 
@@ -30,7 +32,7 @@ def test_double_pendulum_plane_and_gravity_come_from_the_model() -> None:
     assert np.all(np.asarray(arm.model.damping) == 0.05)
 
 
-def test_double_pendulum_tracks_inside_the_funnel(pendulum_run) -> None:  # noqa: ANN001
+def test_double_pendulum_tracks_inside_the_funnel(pendulum_run) -> None:
     run = pendulum_run
     s = summarize(run)
     assert s["funnel_violations"] == 0
@@ -41,7 +43,7 @@ def test_double_pendulum_tracks_inside_the_funnel(pendulum_run) -> None:  # noqa
     assert np.ptp(run.x[:, 0]) > 0.08 and np.ptp(run.x[:, 1]) > 0.05
 
 
-def test_damped_plant_reintegrates_with_the_recorded_damping(pendulum_run) -> None:  # noqa: ANN001
+def test_damped_plant_reintegrates_with_the_recorded_damping(pendulum_run) -> None:
     run = pendulum_run
     damping = np.array(run.meta["plant_joint_damping"])
     assert damping.tolist() == [0.05, 0.05]
@@ -67,7 +69,10 @@ def test_ur5_first_three_joints_track_a_3d_circle() -> None:
     arm = arm_for(scenario)
     assert arm.n == 3 and arm.rows == (0, 1, 2)
     assert [arm.model.names[i] for i in range(1, 4)] == [
-        "shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"]
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+        "elbow_joint",
+    ]
     run = simulate(scenario, "fttpnn")
     s = summarize(run)
     assert run.Hx_hat.shape[1:] == (3, 3) and run.gx_true.shape[1:] == (3,)
@@ -80,11 +85,16 @@ def test_ur5_first_three_joints_track_a_3d_circle() -> None:
 
 def test_loader_errors() -> None:
     with pytest.raises(ModelError, match="has no joint 'wrist_9'"):
-        load_arm("package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
-                 joints=("shoulder_pan_joint", "wrist_9"))
+        load_arm(
+            "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+            joints=("shoulder_pan_joint", "wrist_9"),
+        )
     with pytest.raises(ModelError, match="locked_q has 1 angles but 3 joints"):
-        load_arm("package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
-                 joints=("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"), locked_q=(0.1,))
+        load_arm(
+            "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+            joints=("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"),
+            locked_q=(0.1,),
+        )
     with pytest.raises(ModelError, match="only package://example-robot-data"):
         load_arm("package://other/robot.urdf")
     with pytest.raises(ModelError, match="6 joints"):
@@ -96,4 +106,6 @@ def test_tip_offset_moves_the_controlled_point() -> None:
     tip = load_arm(DOUBLE_PENDULUM, tip_frame="link2", tip_offset=(0.0, 0.0, 0.2))
     q = np.zeros(2)
     assert tip.tip_frame == "link2_offset"
-    assert np.allclose(tip.tip_position(tip.new_data(), q) - base.tip_position(base.new_data(), q), [0.0, 0.2])
+    assert np.allclose(
+        tip.tip_position(tip.new_data(), q) - base.tip_position(base.new_data(), q), [0.0, 0.2]
+    )

@@ -48,8 +48,14 @@ class Controller(Protocol):
         """Reset internal state (weights, integrators) before a run."""
 
     def torque(
-        self, k: int, q: np.ndarray, dq: np.ndarray, x: np.ndarray, dx: np.ndarray,
-        J: np.ndarray, Jdot: np.ndarray,
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
     ) -> np.ndarray:
         """Joint torque [N m] to hold over [t_k, t_k + Ts), then advance internal state."""
         ...

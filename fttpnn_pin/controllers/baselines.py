@@ -43,7 +43,7 @@ class PidController(_NoEstimates):
         self._ref = reference
         self._integral = np.zeros(reference.xd.shape[1])
 
-    def torque(self, k, q, dq, x, dx, J, Jdot):  # noqa: ANN001, D102 - see Controller
+    def torque(self, k, q, dq, x, dx, J, Jdot):
         ref, g = self._ref, self.gains
         e = ref.xd[k] - x
         de = ref.dxd[k] - dx
@@ -64,7 +64,7 @@ class RobustController(_NoEstimates):
         """Nothing to reset."""
         self._ref = reference
 
-    def torque(self, k, q, dq, x, dx, J, Jdot):  # noqa: ANN001, D102 - see Controller
+    def torque(self, k, q, dq, x, dx, J, Jdot):
         ref, g = self._ref, self.gains
         r = (ref.dxd[k] - dx) + g.Lambda * (ref.xd[k] - x)
         return J.T @ (g.K * r + g.Es * np.sign(r))
@@ -84,7 +84,7 @@ class ComputedTorqueController(_NoEstimates):
         """Nothing to reset."""
         self._ref = reference
 
-    def torque(self, k, q, dq, x, dx, J, Jdot):  # noqa: ANN001, D102 - see Controller
+    def torque(self, k, q, dq, x, dx, J, Jdot):
         ref, g = self._ref, self.gains
         ddx_cmd = ref.ddxd[k] + g.kd * (ref.dxd[k] - dx) + g.kp * (ref.xd[k] - x)
         ddq = np.linalg.solve(J, ddx_cmd - Jdot @ dq)

@@ -35,15 +35,41 @@ undefined; a continuous loop never gets there, a sampled one can, and the run lo
 
 @njit(cache=True)
 def _step(
-    q: np.ndarray, dq: np.ndarray, dx: np.ndarray, J: np.ndarray,
-    x: np.ndarray, xd: np.ndarray, dxd: np.ndarray, ddxd: np.ndarray,
-    beta: float, beta_dot: float,
-    theta: np.ndarray, n_w: np.ndarray, m_w: np.ndarray, centres: np.ndarray,
-    par: np.ndarray, eps_out: np.ndarray, hx_out: np.ndarray, cx_out: np.ndarray, gx_out: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    dx: np.ndarray,
+    J: np.ndarray,
+    x: np.ndarray,
+    xd: np.ndarray,
+    dxd: np.ndarray,
+    ddxd: np.ndarray,
+    beta: float,
+    beta_dot: float,
+    theta: np.ndarray,
+    n_w: np.ndarray,
+    m_w: np.ndarray,
+    centres: np.ndarray,
+    par: np.ndarray,
+    eps_out: np.ndarray,
+    hx_out: np.ndarray,
+    cx_out: np.ndarray,
+    gx_out: np.ndarray,
 ) -> np.ndarray:  # pragma: no cover
-    gain_k, es, lam, ga, gb, gc, width, dt, a, c, eta_lo, eta_hi, transform, eps_lim = (
-        par[0], par[1], par[2], par[3], par[4], par[5], par[6], par[7], par[8], par[9],
-        par[10], par[11], par[12], par[13],
+    gain_k, es, lam, ga, gb, gc, width, dt, a, c, _eta_lo, _eta_hi, transform, eps_lim = (
+        par[0],
+        par[1],
+        par[2],
+        par[3],
+        par[4],
+        par[5],
+        par[6],
+        par[7],
+        par[8],
+        par[9],
+        par[10],
+        par[11],
+        par[12],
+        par[13],
     )
     m = x.shape[0]
     n = q.shape[0]
@@ -114,24 +140,60 @@ class FttpnnController:
         m = reference.xd.shape[1]
         self._ref = reference
         self.theta, self.n_w, self.m_w = new_weights(m, g.nodes)
-        self._par = np.array([
-            g.K, g.Es, g.Lambda, g.A, g.B, g.C, g.width, reference.control_period,
-            f.a, f.c, f.params.eta_lo, f.params.eta_hi, 1.0 if g.transform else 0.0, EPS_LIMIT,
-        ])
+        self._par = np.array(
+            [
+                g.K,
+                g.Es,
+                g.Lambda,
+                g.A,
+                g.B,
+                g.C,
+                g.width,
+                reference.control_period,
+                f.a,
+                f.c,
+                f.params.eta_lo,
+                f.params.eta_hi,
+                1.0 if g.transform else 0.0,
+                EPS_LIMIT,
+            ]
+        )
         self._eps = np.zeros(m)
         self._hx, self._cx, self._gx = np.zeros((m, m)), np.zeros((m, m)), np.zeros(m)
 
     def torque(
-        self, k: int, q: np.ndarray, dq: np.ndarray, x: np.ndarray, dx: np.ndarray,
-        J: np.ndarray, Jdot: np.ndarray,
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
     ) -> np.ndarray:
         """Law (37) at t_k, then one step of (42)-(44)."""
         ref = self._ref
         assert ref is not None, "call start() first"
         return _step(
-            q, dq, dx, J, x, ref.xd[k], ref.dxd[k], ref.ddxd[k], ref.beta[k], ref.beta_dot[k],
-            self.theta, self.n_w, self.m_w, self.centres, self._par,
-            self._eps, self._hx, self._cx, self._gx,
+            q,
+            dq,
+            dx,
+            J,
+            x,
+            ref.xd[k],
+            ref.dxd[k],
+            ref.ddxd[k],
+            ref.beta[k],
+            ref.beta_dot[k],
+            self.theta,
+            self.n_w,
+            self.m_w,
+            self.centres,
+            self._par,
+            self._eps,
+            self._hx,
+            self._cx,
+            self._gx,
         )
 
     def estimates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
