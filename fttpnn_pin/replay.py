@@ -1,0 +1,281 @@
+"""Replay a saved run in meshcat: live through a loopback server, or as one HTML file.
+
+``fttpnn-pin replay RUN.npz`` starts a meshcat server on 127.0.0.1, prints its URL, plays
+the run once at real time x ``--speed`` and exits (``--hold S`` keeps the last pose up for
+S more seconds). ``--html FILE`` instead writes a single self-contained page (meshcat's
+static export with the run as an animation, ``--fps`` frames per second) that plays
+offline from a file:// URL. Both draw the arm's URDF visuals, the desired path xd, the
+tip's trail and the funnel box around the current target (see :mod:`fttpnn_pin.scene`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+import webbrowser
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import meshcat
+import numpy as np
+import umsgpack
+import zmq
+
+from .errors import ConfigError, FttpnnError
+from .meshcat_server import start_server, stop_server
+from .replay_plan import plan_replay
+from .results import Run, load_run
+from .scene import StaticWindow, build_scene, make_animation, show_frame
+
+__all__ = [
+    "LiveReplay",
+    "ViewerError",
+    "configure_parser",
+    "play_live",
+    "run",
+    "write_html_replay",
+]
+
+_REPLY_TIMEOUT_MS = 10_000
+_MAX_FPS = 240.0
+
+
+class ViewerError(FttpnnError):
+    """The meshcat server could not be started or stopped answering."""
+
+
+@dataclass(frozen=True)
+class LiveReplay:
+    """What a live replay did.
+
+    Attributes:
+        url: the viewer page that was served (on 127.0.0.1).
+        frames: number of frames sent.
+        seconds: wall-clock duration of the playback [s].
+        server_pid: process id of the (now stopped) meshcat server.
+    """
+
+    url: str
+    frames: int
+    seconds: float
+    server_pid: int
+
+
+def _check_rates(speed: float, fps: float) -> None:
+    if not (math.isfinite(speed) and speed > 0):
+        raise ConfigError(f"speed must be a positive number, got {speed}", key="speed")
+    if not (math.isfinite(fps) and 0 < fps <= _MAX_FPS):
+        raise ConfigError(f"fps must be in (0, {_MAX_FPS:g}], got {fps}", key="fps")
+
+
+def write_html_replay(run: Run, path: str | Path, fps: float = 30.0, speed: float = 1.0) -> int:
+    """Write a self-contained HTML page that plays ``run`` once when opened.
+
+    The file is written under a temporary name and renamed, so a failure leaves nothing.
+
+    Args:
+        run: the recorded run.
+        path: the HTML file to write.
+        fps: animation frames per second of replay time.
+        speed: replay speed (2 = twice as fast as the run).
+
+    Returns:
+        the number of bytes written.
+
+    Raises:
+        ConfigError: bad fps/speed, or ``path`` cannot be written.
+        RunFileError: the run's URDF is gone or does not fit the run.
+    """
+    _check_rates(speed, fps)
+    out = Path(path)
+    if out.is_dir():
+        raise ConfigError(f"--html {out} is a directory; give a file name", key="html")
+    if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
+        raise ConfigError(
+            f"cannot write --html {out}: {out.parent} is not a writable directory", key="html"
+        )
+    plan = plan_replay(run, fps=fps, speed=speed)
+    vis = meshcat.Visualizer(window=StaticWindow())
+    viz = build_scene(vis, plan)
+    vis.set_animation(make_animation(vis, viz, plan, fps), play=True, repetitions=1)
+    page = vis.static_html().encode("utf-8")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise ConfigError(f"cannot write --html {out}: {exc.strerror}", key="html") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(page)
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide the page from a web server
+        os.replace(tmp, out)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise ConfigError(f"cannot write --html {out}: {exc.strerror}", key="html") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return len(page)
+
+
+class _LiveWindow:
+    """meshcat's ViewerWindow protocol over ZeroMQ, with bounded waits for each reply."""
+
+    def __init__(self, zmq_url: str, web_url: str) -> None:
+        self.zmq_url = zmq_url
+        self.web_url = web_url
+        self._context = zmq.Context.instance()
+        self._socket = self._context.socket(zmq.REQ)
+        for option, value in (
+            (zmq.RCVTIMEO, _REPLY_TIMEOUT_MS),
+            (zmq.SNDTIMEO, _REPLY_TIMEOUT_MS),
+            (zmq.LINGER, 0),
+        ):
+            self._socket.setsockopt(option, value)
+        self._socket.connect(zmq_url)
+
+    def _request(self, frames: list[bytes]) -> bytes:
+        try:
+            self._socket.send_multipart(frames)
+            return self._socket.recv()
+        except zmq.Again:
+            raise ViewerError(f"the meshcat server at {self.zmq_url} stopped answering") from None
+
+    def send(self, command: Any) -> None:
+        """Send one meshcat command and wait for the server's acknowledgement."""
+        data = command.lower()
+        self._request([data["type"].encode(), data["path"].encode(), umsgpack.packb(data)])
+
+    def get_scene(self) -> str:
+        """The server's current scene as a static HTML page."""
+        return self._request([b"get_scene"]).decode("utf-8")
+
+    def close(self) -> None:
+        """Close the socket (the server keeps running)."""
+        self._socket.close(linger=0)
+
+
+def _can_open_browser() -> bool:
+    # With no display, webbrowser falls back to console browsers that take over the terminal.
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def play_live(
+    run: Run,
+    speed: float = 1.0,
+    fps: float = 30.0,
+    open_browser: bool = False,
+    hold: float = 0.0,
+    echo: Callable[[str], None] = print,
+    before_stop: Callable[[meshcat.Visualizer], None] | None = None,
+) -> LiveReplay:
+    """Play ``run`` once in a meshcat server on 127.0.0.1, then stop the server.
+
+    Never waits for a browser: frames go to the server whether or not a page is open.
+
+    Args:
+        run: the recorded run.
+        speed: replay speed (2 = twice as fast as the run).
+        fps: frames sent per second of replay.
+        open_browser: try to open the page (only where there is a display).
+        hold: seconds to keep the server up after the last frame.
+        echo: where the URL and progress lines go.
+        before_stop: called with the visualizer after playback, before the server stops.
+
+    Raises:
+        ConfigError: bad speed, fps or hold.
+        RunFileError: the run's URDF is gone or does not fit the run.
+        ViewerError: the server did not start or stopped answering.
+    """
+    _check_rates(speed, fps)
+    if not (math.isfinite(hold) and hold >= 0):
+        raise ConfigError(f"hold must be a non-negative number of seconds, got {hold}", key="hold")
+    plan = plan_replay(run, fps=fps, speed=speed)
+    try:
+        server = start_server()
+    except RuntimeError as exc:
+        raise ViewerError(f"cannot start the meshcat server: {exc}") from None
+    window = None
+    try:
+        window = _LiveWindow(server.zmq_url, server.web_url)
+        vis = meshcat.Visualizer(window=window)
+        viz = build_scene(vis, plan)
+        echo(f"meshcat: open {server.web_url} to watch ({plan.play_time[-1]:.3g} s of replay)")
+        if open_browser and _can_open_browser():
+            webbrowser.open(server.web_url, new=2)
+        start = time.monotonic()
+        for k in range(plan.frames):
+            wait = start + plan.play_time[k] - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)  # pacing to wall-clock time is the point of a live replay
+            show_frame(vis, viz, plan, k)
+        seconds = time.monotonic() - start
+        if hold > 0:
+            time.sleep(hold)
+        if before_stop is not None:
+            before_stop(vis)
+    finally:
+        if window is not None:
+            window.close()
+        stop_server(server)
+    return LiveReplay(server.web_url, plan.frames, seconds, server.process.pid)
+
+
+def configure_parser(parser: argparse.ArgumentParser, command: str = "replay") -> None:
+    """Add the ``replay`` arguments to the CLI's subparser."""
+    parser.add_argument("run_file", metavar="RUN", help="run.npz (or its directory) to replay")
+    parser.add_argument(
+        "--html",
+        metavar="FILE",
+        default=None,
+        help="write one self-contained HTML page instead of serving live",
+    )
+    parser.add_argument("--speed", type=float, default=1.0, help="replay speed (default 1)")
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="frames per second of replay (default 30)"
+    )
+    parser.add_argument(
+        "--hold",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="live: keep the server up S seconds after the end (default 0)",
+    )
+    parser.add_argument("--no-open", action="store_true", help="live: do not try to open a browser")
+
+
+def _warn_if_truncated(recorded: Run) -> None:
+    rows = [np.asarray(recorded[k], dtype=float).reshape(np.size(recorded.t), -1) for k in "tqx"]
+    bad = np.flatnonzero(~np.all(np.isfinite(np.hstack(rows)), axis=1))
+    if bad.size:
+        print(
+            f"note: the run has non-finite values from t = {float(recorded.t[bad[0]]):.6g} s; "
+            "replaying up to there",
+            file=sys.stderr,
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``fttpnn-pin replay``; returns the exit code."""
+    _check_rates(args.speed, args.fps)
+    recorded = load_run(args.run_file)
+    _warn_if_truncated(recorded)
+    if args.html is not None:
+        size = write_html_replay(recorded, args.html, fps=args.fps, speed=args.speed)
+        print(
+            f"wrote {args.html} ({size / 1e6:.2f} MB, {recorded.controller} run, "
+            f"{args.fps:g} fps at speed {args.speed:g}); open it in any browser, offline"
+        )
+        return 0
+    result = play_live(
+        recorded, speed=args.speed, fps=args.fps, hold=args.hold, open_browser=not args.no_open
+    )
+    print(f"played {result.frames} frames in {result.seconds:.2f} s; meshcat server stopped")
+    return 0
