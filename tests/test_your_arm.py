@@ -109,3 +109,9 @@ def test_tip_offset_moves_the_controlled_point() -> None:
     assert np.allclose(
         tip.tip_position(tip.new_data(), q) - base.tip_position(base.new_data(), q), [0.0, 0.2]
     )
+
+
+def test_computed_torque_knows_the_damping() -> None:
+    """The ideal reference uses the whole true plant, joint damping included."""
+    run = simulate(apply_overrides(_shipped("double_pendulum"), ["timing.duration=1.5"]), "ctc")
+    assert summarize(run)["max_abs_error_after_T"] < 1e-5

@@ -71,7 +71,7 @@ class RobustController(_NoEstimates):
 
 
 class ComputedTorqueController(_NoEstimates):
-    """Ideal computed torque on the plant's true model (reads Pinocchio's H, C, g)."""
+    """Ideal computed torque on the plant's true model (Pinocchio's H, C, g, the URDF's damping)."""
 
     name = "ctc"
 
@@ -79,6 +79,7 @@ class ComputedTorqueController(_NoEstimates):
         self.gains = gains
         self.arm = arm
         self._data = arm.new_data()
+        self._damping = np.array(arm.model.damping, dtype=float)
 
     def start(self, reference: Reference, q0: np.ndarray) -> None:
         """Nothing to reset."""
@@ -89,4 +90,5 @@ class ComputedTorqueController(_NoEstimates):
         ddx_cmd = ref.ddxd[k] + g.kd * (ref.dxd[k] - dx) + g.kp * (ref.xd[k] - x)
         ddq = np.linalg.solve(J, ddx_cmd - Jdot @ dq)
         H, C, grav = self.arm.joint_dynamics(self._data, q, dq)
-        return H @ ddq + C @ dq + grav
+        # the plant's joint damping is part of the true model the reference may use
+        return H @ ddq + C @ dq + grav + self._damping * dq
