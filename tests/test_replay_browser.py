@@ -1,0 +1,128 @@
+"""The HTML replay rendered in headless Chromium: the arm is drawn, moves, loads nothing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import meshcat
+import numpy as np
+import pytest
+from browser import (
+    CHROMIUM,
+    BlankPageError,
+    arm_mask,
+    assert_drawn,
+    foreground_mask,
+    page_requests,
+    render,
+)
+from replay_helpers import double_pendulum_urdf, synthetic_run
+
+from fttpnn_pin import replay, replay_plan, scene
+from fttpnn_pin.results import Run
+
+browser = pytest.mark.browser
+needs_chromium = pytest.mark.skipif(not CHROMIUM.exists(), reason="no /usr/bin/chromium")
+
+
+@pytest.fixture(scope="module")
+def paper_run() -> Run:
+    return synthetic_run(duration=6.0)
+
+
+@pytest.fixture(scope="module")
+def paper_page(tmp_path_factory: pytest.TempPathFactory, paper_run: Run) -> Path:
+    page = tmp_path_factory.mktemp("html") / "replay.html"
+    replay.write_html_replay(paper_run, page)
+    return page
+
+
+# --- in a real browser ---------------------------------------------------------------------
+
+
+def moved_pixels(a: np.ndarray, b: np.ndarray) -> int:
+    """Pixels of the arm (in either shot) whose colour changed between the shots."""
+    region = arm_mask(a) | arm_mask(b)
+    return int((np.abs(a - b).max(axis=2) > 0.15)[region].sum())
+
+
+@browser
+@needs_chromium
+def test_page_plays_the_arm_offline(paper_page: Path, tmp_path: Path) -> None:
+    early = render(paper_page, tmp_path / "early.png", 1500, net_log=tmp_path / "net.json")
+    late = render(paper_page, tmp_path / "late.png", 4500)
+    assert page_requests(tmp_path / "net.json") == []
+    for shot in (early, late):
+        assert_drawn(arm_mask(shot))
+    moved = moved_pixels(early, late)
+    assert moved > 0.3 * min(arm_mask(early).sum(), arm_mask(late).sum()), moved
+    # the trail grows: more purple-ish foreground late than early
+    assert foreground_mask(late).sum() > foreground_mask(early).sum()
+
+
+@browser
+@needs_chromium
+def test_blank_pages_are_caught(tmp_path: Path, paper_run: Run) -> None:
+    empty = meshcat.Visualizer(window=scene.StaticWindow())
+    for node in ("/Grid", "/Axes"):
+        empty[node].set_property("visible", False)
+    for key in ("top_color", "bottom_color"):
+        empty["/Background"].set_property(key, list(scene.BACKGROUND_RGB))
+    (tmp_path / "empty.html").write_text(empty.static_html())
+    with pytest.raises(BlankPageError):
+        assert_drawn(foreground_mask(render(tmp_path / "empty.html", tmp_path / "e.png", 1500)))
+    # the same replay with the arm deleted: paths still drawn, arm check fails
+    plan = replay_plan.plan_replay(paper_run)
+    vis = meshcat.Visualizer(window=scene.StaticWindow())
+    viz = scene.build_scene(vis, plan)
+    vis.set_animation(scene.make_animation(vis, viz, plan, 30.0))
+    vis["arm"].delete()
+    (tmp_path / "armless.html").write_text(vis.static_html())
+    shot = render(tmp_path / "armless.html", tmp_path / "a.png", 1500)
+    assert_drawn(foreground_mask(shot), min_fraction=0.001, what="the paths")
+    with pytest.raises(BlankPageError):
+        assert_drawn(arm_mask(shot))
+
+
+@browser
+@needs_chromium
+def test_network_detector_sees_external_loads(tmp_path: Path) -> None:
+    page = tmp_path / "ext.html"
+    page.write_text(
+        '<html><head><script src="https://cdn.example.com/x.js"></script></head>'
+        '<body><img src="http://example.org/i.png"></body></html>'
+    )
+    render(page, tmp_path / "x.png", 500, net_log=tmp_path / "net.json")
+    assert sorted(page_requests(tmp_path / "net.json")) == [
+        "http://example.org/i.png",
+        "https://cdn.example.com/x.js",
+    ]
+
+
+@browser
+@needs_chromium
+def test_double_pendulum_page_draws_and_moves(tmp_path: Path) -> None:
+    run = synthetic_run(urdf=double_pendulum_urdf(), gravity=(0.0, 0.0, -9.81), amplitude=0.7)
+    page = tmp_path / "dp.html"
+    replay.write_html_replay(run, page)
+    early = render(page, tmp_path / "early.png", 1500)
+    late = render(page, tmp_path / "late.png", 4500)
+    for shot in (early, late):
+        assert_drawn(foreground_mask(shot), min_fraction=0.01, what="the meshes")
+    changed = np.abs(early - late).max(axis=2) > 0.15
+    assert changed.mean() > 0.01, changed.mean()
+
+
+@browser
+@needs_chromium
+def test_live_page_shows_the_arm(tmp_path: Path) -> None:
+    shots: list[np.ndarray] = []
+
+    def screenshot(vis: meshcat.Visualizer) -> None:  # the server is still up here
+        shots.append(render(vis.url(), tmp_path / "live.png", 3000, virtual_time=False))
+
+    run = synthetic_run(duration=1.0)
+    replay.play_live(run, speed=4.0, echo=lambda line: None, before_stop=screenshot)
+    (shot,) = shots
+    assert_drawn(arm_mask(shot))
+    assert_drawn(foreground_mask(shot) & ~arm_mask(shot), min_fraction=0.001, what="the paths")
