@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import pinocchio as pin
 import pytest
 
 from fttpnn_pin import ConfigError, ModelError, load_arm
@@ -207,6 +209,7 @@ def test_bad_input_expectations(capfd, bad_inputs):
     """The one line names the problem."""
     expected = {
         "three joints": "exactly two revolute joints",
+        "a directory": "is a directory, not a URDF file",
         "malformed XML": "XML_ERROR",
         "non-parallel axes": "not parallel",
         "continuous joint": "continuous",
@@ -231,3 +234,43 @@ def test_the_installed_command_on_a_malformed_file(tmp_path):
     assert done.stdout == ""
     assert len(done.stderr.splitlines()) == 1, done.stderr
     assert "cannot parse URDF" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_simulate_gets_the_same_one_line_parse_error(capfd, tmp_path, monkeypatch):
+    """The quiet parse lives in the loader, so every command gets it, not validate alone."""
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot><joint")
+    monkeypatch.chdir(tmp_path)  # nothing is written, but never into the checkout
+    code = main(["simulate", "--set", f"arm.urdf={bad}"])
+    out, err = capfd.readouterr()
+    assert (code, out) == (2, "")
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("fttpnn-pin simulate: error: cannot parse URDF")
+    assert "XML_ERROR" in err  # urdfdom's own detail, folded into the line
+
+
+def test_what_a_successful_parse_prints_is_passed_on(capfd, monkeypatch):
+    """A warning printed at fd level while parsing reaches stderr once, after the parse."""
+    parse = pin.buildModelFromUrdf
+
+    def noisy(path):
+        os.write(2, b"urdfdom: a warning about the file\n")
+        return parse(path)
+
+    monkeypatch.setattr(pin, "buildModelFromUrdf", noisy)
+    arm = load_arm()
+    _out, err = capfd.readouterr()
+    assert arm.n == 2
+    assert err == "urdfdom: a warning about the file\n"
+
+
+def test_what_a_failed_parse_prints_joins_the_error(capfd, monkeypatch):
+    def failing(path):
+        os.write(2, b"Error:   the detail\n         at line 103 in model.cpp\n")
+        raise RuntimeError("no valid model\nsecond line")
+
+    monkeypatch.setattr(pin, "buildModelFromUrdf", failing)
+    with pytest.raises(ModelError) as caught:
+        load_arm()
+    assert str(caught.value).endswith(": no valid model (the detail)")
+    assert capfd.readouterr().err == ""
