@@ -15,6 +15,7 @@ __all__ = [
     "RunFileError",
     "SimulationDiverged",
     "UnreachableError",
+    "ViewerError",
 ]
 
 
@@ -47,7 +48,9 @@ class UnreachableError(FttpnnError):
         annulus: (inner, outer) reachable radii [m].
     """
 
-    def __init__(self, point: tuple[float, ...], radius: float, annulus: tuple[float, float]) -> None:
+    def __init__(
+        self, point: tuple[float, ...], radius: float, annulus: tuple[float, float]
+    ) -> None:
         inner, outer = annulus
         super().__init__(
             f"point {tuple(round(p, 6) for p in point)} is at radius {radius:.6g} m, outside the "
@@ -102,6 +105,10 @@ class SimulationDiverged(FttpnnError):
         self.time = time
         self.step = step
         self.reason = reason
+
+
+class ViewerError(FttpnnError):
+    """The meshcat server could not be started or stopped answering."""
 
 
 class RunFileError(FttpnnError):

@@ -27,7 +27,7 @@ import numpy as np
 import umsgpack
 import zmq
 
-from .errors import ConfigError, FttpnnError
+from .errors import ConfigError, ViewerError
 from .meshcat_server import start_server, stop_server
 from .replay_plan import plan_replay
 from .results import Run, load_run
@@ -44,10 +44,6 @@ __all__ = [
 
 _REPLY_TIMEOUT_MS = 10_000
 _MAX_FPS = 240.0
-
-
-class ViewerError(FttpnnError):
-    """The meshcat server could not be started or stopped answering."""
 
 
 @dataclass(frozen=True)

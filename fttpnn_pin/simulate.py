@@ -63,7 +63,13 @@ def arm_from_meta(meta: dict[str, Any], with_visuals: bool = True) -> Arm:
     Raises:
         RunFileError: the run's URDF is gone or no longer loads.
     """
-    cfg = dict(meta.get("scenario", {}).get("arm", {}))
+    scenario = meta.get("scenario")
+    arm_table = scenario.get("arm") if isinstance(scenario, dict) else None
+    if not isinstance(arm_table, dict):
+        raise RunFileError(
+            "the run's meta has no scenario.arm table; it was not written by fttpnn-pin"
+        )
+    cfg = dict(arm_table)
     urdf = meta.get("urdf", "")
     if not Path(urdf).is_file():
         raise RunFileError(f"the run's URDF {urdf!r} is gone; restore it or re-run the simulation")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import meshcat
@@ -22,7 +23,12 @@ from fttpnn_pin import replay, replay_plan, scene
 from fttpnn_pin.results import Run
 
 browser = pytest.mark.browser
-needs_chromium = pytest.mark.skipif(not CHROMIUM.exists(), reason="no /usr/bin/chromium")
+# CI sets FTTPNN_REQUIRE_BROWSER=1 (and installs chromium): there a missing browser fails
+# the tests instead of skipping them.
+needs_chromium = pytest.mark.skipif(
+    not CHROMIUM.exists() and not os.environ.get("FTTPNN_REQUIRE_BROWSER"),
+    reason="no /usr/bin/chromium",
+)
 
 
 @pytest.fixture(scope="module")
