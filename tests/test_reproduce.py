@@ -1,0 +1,268 @@
+"""``fttpnn-pin reproduce`` on shortened runs: files, report numbers, determinism, bad input."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+from fttpnn_pin import reproduce as rep
+from fttpnn_pin.batch import Progress, RunSpec, execute
+from fttpnn_pin.claims import evaluate_claims
+from fttpnn_pin.cli import main
+from fttpnn_pin.report import (
+    BEGIN,
+    END,
+    Table,
+    compare_metrics,
+    splice_generated,
+    to_html,
+    to_markdown,
+)
+from fttpnn_pin.scenario import apply_overrides, paper_scenario
+
+DURATION = "0.3"
+FIGURES = ("fig03_path.png", "fig04_x1.png", "fig05_x2.png", "fig06_estimates.png",
+           "fig07_velocity.png", "fig08_torque.png", "fig09_errors.png", "fig10_eta.png",
+           "fig11_T.png")
+PLAN = rep.paper_plan(paper_scenario())
+
+
+def _reproduce(out: Path, jobs: int, *extra: str) -> tuple[int, str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["reproduce", "--out", str(out), "--duration", DURATION, "--jobs", str(jobs),
+                     *extra])
+    return code, err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, Path, Path]:
+    root = tmp_path_factory.mktemp("serial")
+    docs = root / "reproduction.md"
+    docs.write_text(f"# Doc\n\nhand-written\n\n{BEGIN}\nold tables\n{END}\n\ntail\n")
+    code, err = _reproduce(root / "out", 1, "--figures", str(root / "figs"), "--docs", str(docs))
+    assert code == 0, err
+    return root / "out", err, root / "figs", docs
+
+
+@pytest.fixture(scope="module")
+def parallel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("parallel") / "out"
+    code, err = _reproduce(out, 2)
+    assert code == 0, err
+    return out
+
+
+def _summaries(out: Path) -> dict[str, dict[str, Any]]:
+    return {s.name: json.loads((out / "runs" / s.name / "summary.json").read_text())
+            for s in PLAN.runs}
+
+
+def _table(md: str, title: str) -> list[dict[str, str]]:
+    """Rows of the Markdown table under heading ``title``, as header -> cell (unescaped)."""
+    block = md.split(f"## {title}\n", 1)[1].lstrip("\n").split("\n\n", 1)[0]
+    lines = [ln for ln in block.splitlines() if ln.startswith("|")]
+    split = [[c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln)[1:-1]]
+             for ln in lines]
+    head = split[0]
+    return [dict(zip(head, row, strict=True)) for row in split[2:]]
+
+
+def test_every_run_and_figure_is_written(serial: tuple[Path, str, Path, Path]) -> None:
+    out, _, figs, _ = serial
+    for spec in PLAN.runs:
+        summary = json.loads((out / "runs" / spec.name / "summary.json").read_text())
+        assert summary["run"]["name"] == spec.name
+        assert (out / "runs" / spec.name / "run.npz").is_file() != bool(summary["diverged"])
+    for name in FIGURES:
+        path = out / name
+        assert path.stat().st_size > 30_000, name
+        pixels = mpimg.imread(path)[..., :3]
+        assert pixels.std() > 0.05, f"{name} is (nearly) one colour"
+        assert (figs / name).read_bytes() == path.read_bytes()
+    html = (out / "report.html").read_text()
+    assert html.count("<table>") == 4 and all(f'src="{n}"' in html for n in FIGURES)
+
+
+def test_replay_page_is_written_next_to_the_figures(serial: tuple[Path, str, Path, Path]) -> None:
+    pytest.importorskip("fttpnn_pin.replay")
+    out = serial[0]
+    assert (out / "replay_fttpnn.html").stat().st_size > 100_000
+    assert "[replay_fttpnn.html](replay_fttpnn.html)" in (out / "report.md").read_text()
+
+
+def test_metrics_table_holds_the_summaries_numbers(serial: tuple[Path, str, Path, Path]) -> None:
+    out = serial[0]
+    summaries = _summaries(out)
+    rows = {r["run"]: r for r in _table((out / "report.md").read_text(), "Metrics of every run")}
+    assert set(rows) == set(summaries)
+    columns = {"settle [s]": "settling_time", "RMS e [m]": "rms_error", "IAE [m s]": "iae",
+               "peak tau [N m]": "peak_torque", "violations": "funnel_violations"}
+    checked = 0
+    for name, s in summaries.items():
+        row = rows[name]
+        if s["diverged"]:
+            assert row["status"].startswith(f"diverged at t = {s['diverged']['time']:.4g} s (")
+            continue
+        for header, key in columns.items():
+            cell, value = row[header], s[key]
+            if value is None:
+                assert cell == "never"
+            else:
+                assert float(cell) == pytest.approx(value, rel=5e-4, abs=0), (name, header)
+                checked += 1
+        tau1 = s["rms_torque_per_joint"][0]
+        assert float(row["RMS tau1 [N m]"]) == pytest.approx(tau1, rel=5e-4)
+    assert checked > 40
+
+
+def test_convergence_table_holds_the_measured_q_difference(
+    serial: tuple[Path, str, Path, Path]
+) -> None:
+    out = serial[0]
+    rows = _table((out / "report.md").read_text(), "Convergence of the recorded trajectory")
+    runs, summaries = out / "runs", _summaries(out)
+    for controller in ("fttpnn", "pid"):
+        row = next(r for r in rows
+                   if r["controller"] == controller and "substeps" in r["comparison"])
+        with np.load(runs / controller / "run.npz") as a, \
+                np.load(runs / f"{controller}_substeps2" / "run.npz") as b:
+            dq = float(np.abs(a["q"] - b["q"]).max())
+        assert float(row["max|dq| [rad]"]) == pytest.approx(dq, rel=5e-4)
+        change = max(compare_metrics(summaries[f"{controller}_substeps2"],
+                                     summaries[controller]).values())
+        ok = dq < rep.DQ_LIMIT and change < rep.METRIC_LIMIT
+        assert row["verdict"] == ("converged" if ok else "NOT converged")
+
+
+def test_claims_table_is_the_claims_code_on_the_saved_summaries(
+    serial: tuple[Path, str, Path, Path]
+) -> None:
+    out = serial[0]
+    claims = evaluate_claims(_summaries(out), PLAN.eta_sweep, PLAN.T_sweep)
+    rows = _table((out / "report.md").read_text(), "The paper's claims, as measured")
+    assert [(r["claim"], r["measured"], r["verdict"]) for r in rows] == [
+        (c.claim, c.measured, c.verdict) for c in claims
+    ]
+
+
+def test_docs_block_is_rewritten_between_the_markers(serial: tuple[Path, str, Path, Path]) -> None:
+    text = serial[3].read_text()
+    assert text.startswith("# Doc\n\nhand-written\n\n") and text.endswith(f"{END}\n\ntail\n")
+    assert "old tables" not in text
+    block = text.split(BEGIN)[1].split(END)[0]
+    assert "### The paper's claims, as measured" in block and "### Metrics of every run" in block
+
+
+def test_progress_lines_name_each_run_once_started_and_once_finished(
+    serial: tuple[Path, str, Path, Path]
+) -> None:
+    err, n = serial[1], len(PLAN.runs)
+    for i, spec in enumerate(PLAN.runs, 1):
+        assert f"[{i}/{n}] {spec.name} ...\n" in err
+        finished = rf"\[{i}/{n}\] {re.escape(spec.name)}: (0.3 s simulated|diverged at t = )"
+        assert re.search(finished, err)
+    assert re.search(r"total wall time \d+\.\d s", err)
+    assert "\r" not in err  # not a terminal: no status line redraws
+
+
+def test_jobs_do_not_change_any_file(serial: tuple[Path, str, Path, Path], parallel: Path) -> None:
+    out = serial[0]
+    files = sorted(p.relative_to(out) for p in (out / "runs").rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(parallel) for p in (parallel / "runs").rglob("*")
+                           if p.is_file())
+    assert len(files) >= 2 * len(PLAN.runs) - 2
+    for rel in files:
+        assert (out / rel).read_bytes() == (parallel / rel).read_bytes(), rel
+    for name in FIGURES:
+        assert (out / name).read_bytes() == (parallel / name).read_bytes(), name
+
+
+def test_a_diverging_run_is_recorded_not_raised(tmp_path: Path) -> None:
+    base = paper_scenario()
+    # Any torque exceeds a 1 N m guard: the run stops at the first step, deterministically.
+    spec = RunSpec("boom", "pid", ("guard.max_torque=1.0", "timing.duration=0.01"), "tiny guard")
+    (tmp_path / "boom").mkdir()
+    (tmp_path / "boom" / "run.npz").write_text("stale")
+    err = io.StringIO()
+    out = execute((spec,), {"boom": apply_overrides(base, list(spec.overrides))}, tmp_path, 1,
+                  Progress(["boom"], err))
+    div = out["boom"]["diverged"]
+    assert div["time"] == 0.0 and "guard.max_torque" in div["reason"]
+    assert not (tmp_path / "boom" / "run.npz").exists()
+    assert json.loads((tmp_path / "boom" / "summary.json").read_text()) == out["boom"]
+    assert "[1/1] boom: diverged at t = 0 s (" in err.getvalue()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [(["--jobs", "0"], "--jobs 0 must be >= 1"),
+     (["--duration", "-1"], "--duration -1.0 must be > 0"),
+     (["--out", "FILE"], "exists and is not a folder"), (["--docs", "FILE"], "--docs")],
+)
+def test_bad_input_exits_2_with_one_line(
+    args: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    args = [str(a_file) if a == "FILE" else a for a in args]
+    if "--out" not in args:
+        args += ["--out", str(tmp_path / "out")]
+    assert main(["reproduce", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and err.startswith("fttpnn-pin reproduce: error:")
+    assert not (tmp_path / "out" / "runs").exists()
+
+
+def test_compare_metrics_counts_time_outside_not_samples() -> None:
+    a = {"settling_time": None, "max_abs_error_after_T": 2e-3, "rms_error": 1.0,
+         "rms_error_after_T": 0.0, "iae": 0.5, "peak_torque": 10.0, "funnel_violations": 200,
+         "control_period": 5e-5, "peak_torque_per_joint": [10.0, 5.0],
+         "rms_torque_per_joint": [1.0, 2.0]}
+    b = {**a, "funnel_violations": 100, "control_period": 1e-4, "max_abs_error_after_T": 1e-3,
+         "rms_error_after_T": 1e-4}
+    change = compare_metrics(a, b)
+    assert change["time_outside"] == 0.0  # 200 x 0.05 ms = 100 x 0.1 ms
+    assert change["settling_time"] == 0.0  # never settled in both
+    assert change["max_abs_error_after_T"] == pytest.approx(1.0)
+    assert change["rms_error_after_T"] == pytest.approx(1.0)
+    assert change["peak_torque_j2"] == 0.0 and "funnel_violations" not in change
+    assert compare_metrics({**a, "settling_time": 0.2}, a)["settling_time"] == float("inf")
+
+
+def test_markdown_escapes_pipes_and_splice_needs_markers() -> None:
+    table = Table("T", ("a|b", "c"), (("|e|", "1"),))
+    md = to_markdown(table)
+    assert "| a\\|b | c |" in md and "| \\|e\\| | 1 |" in md
+    assert "<td>|e|</td>" in to_html(table)
+    with pytest.raises(ValueError, match="BEGIN GENERATED"):
+        splice_generated("no markers here", "x")
+    assert splice_generated(f"a\n{BEGIN}\nold\n{END}\nb", "new") == f"a\n{BEGIN}\nnew\n{END}\nb"
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_on_a_terminal_redraws_one_status_line() -> None:
+    stream = _Tty()
+    progress = Progress(["a", "b"], stream)
+    progress(("start", 0))
+    progress(("start", 1))
+    for f in (0.001, 0.004, 0.4):  # 0.1 % and 0.4 % are still "0 %": no redraw for them
+        progress(("progress", 0, f))
+    progress(("done", 0, 1.25, {"duration": 10.0, "diverged": None}))
+    text = stream.getvalue()
+    assert "\r\033[K[1/2] a  40 % | [2/2] b   0 %" in text
+    assert text.count("[1/2] a   0 %") == 2  # drawn by the two starts only
+    assert "\r\033[K[1/2] a: 10 s simulated in 1.2 s\n" in text
+    assert "..." not in text  # the start lines are for logs, not terminals
