@@ -42,6 +42,9 @@ def configure_parser(parser: argparse.ArgumentParser, command: str) -> None:
         metavar="KEY=VALUE",
         help="override a scenario value, e.g. --set fttpnn.K=40 (repeatable)",
     )
+    parser.add_argument(
+        "--plot", action="store_true", help="also write figures (path, per-axis error, torque)"
+    )
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
@@ -94,16 +97,23 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--out {out} exists and is not a folder; choose another path")
     arm = arm_for(scenario)
     names = [args.controller] if args.command == "simulate" else list(CONTROLLERS)
-    summaries = []
+    summaries, runs = [], {}
     for name in names:
         result = simulate(scenario, name, arm=arm, progress=_progress(name))
         summary = summarize(result)
         target = out if args.command == "simulate" else out / name
         path = result.save(target, summary)
         summaries.append(summary)
+        if args.plot:
+            runs[name] = result
         print(
             f"{name}: {result.meta['duration']:.4g} s simulated "
             f"in {result.wall_time:.2f} s -> {path}"
         )
     print(format_table(summaries))
+    if args.plot:
+        from .plots_arm import write_figures  # matplotlib only when asked for
+
+        for path in write_figures(runs, out):
+            print(f"figure: {path}")
     return 0

@@ -75,3 +75,19 @@ def test_usage_error_exit_2(capsys) -> None:
     assert main(["simulate", "--controller", "lqr"]) == 2
     assert "invalid choice" in capsys.readouterr().err
     assert main(["--version"]) == 0
+
+
+@pytest.mark.parametrize(("config", "axes"), [("paper", 2), ("ur5_3dof", 3)])
+def test_plot_writes_the_figure_set(tmp_path, capsys, config, axes) -> None:  # noqa: ANN001
+    from matplotlib.image import imread
+
+    out = tmp_path / config
+    assert (
+        main(["compare", "--config", config, "--duration", "0.05", "--out", str(out), "--plot"])
+        == 0
+    )
+    names = ["path.png", *(f"axis_{i + 1}.png" for i in range(axes)), "torque.png", "estimates.png"]
+    for name in names:
+        image = imread(out / name)
+        assert image.shape[0] > 200 and image[..., :3].std() > 0.01, name  # drawn, not blank
+    assert not (out / f"axis_{axes + 1}.png").exists()

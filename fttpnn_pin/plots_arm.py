@@ -1,0 +1,55 @@
+"""Figures for any arm and scenario (``simulate --plot``, ``compare --plot``).
+
+The paper's Figures 3-11 are :mod:`fttpnn_pin.plots` and :mod:`fttpnn_pin.plots_studies`;
+this module reuses them where they apply to any workspace dimension (per-axis tracking,
+torques, network estimates) and adds the tip's path in 3-D for 3-joint arms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from .plots import LABELS, PALETTE, plot_axis, plot_estimates, plot_path, plot_torque, save
+from .results import Run
+
+__all__ = ["plot_path_3d", "write_figures"]
+
+_AXIS_NAMES = "xyz"
+
+
+def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
+    """The tip's path in 3-D against the desired one, one line per controller."""
+    fig = Figure(figsize=(7, 6), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ref = next(iter(runs.values()))
+    rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", [0, 1, 2])]
+    ax.plot(*ref.xd.T, color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"])
+    for key, run in runs.items():
+        step = max(1, run.t.size // 4000)
+        ax.plot(*run.x[::step].T, color=PALETTE.get(key, key), lw=1.1, label=LABELS.get(key, key))
+    ax.plot(*ref.x[0], "ko", ms=4, label="start $x(0)$")
+    ax.set(xlabel=f"{rows[0]} [m]", ylabel=f"{rows[1]} [m]", zlabel=f"{rows[2]} [m]")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"tip path over {ref.t[-1]:.3g} s (world axes)")
+    return fig
+
+
+def write_figures(runs: Mapping[str, Run], out: str | Path) -> list[Path]:
+    """Write the figure set of one scenario's runs into ``out``; returns the paths.
+
+    Files: ``path.png`` (2-D plane or 3-D), ``axis_<i>.png`` per workspace coordinate
+    (trajectory and error with the funnel), ``torque.png``, and ``estimates.png`` when an
+    FTTP-NN run is among ``runs``.
+    """
+    folder = Path(out)
+    ref = next(iter(runs.values()))
+    m = ref.x.shape[1]
+    written = [save(plot_path(runs) if m == 2 else plot_path_3d(runs), folder / "path.png")]
+    written += [save(plot_axis(runs, i), folder / f"axis_{i + 1}.png") for i in range(m)]
+    written.append(save(plot_torque(runs), folder / "torque.png"))
+    if "fttpnn" in runs and "Hx_hat" in runs["fttpnn"]:
+        written.append(save(plot_estimates(runs["fttpnn"]), folder / "estimates.png"))
+    return written
