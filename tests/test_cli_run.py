@@ -78,7 +78,7 @@ def test_usage_error_exit_2(capsys) -> None:
 
 
 @pytest.mark.parametrize(("config", "axes"), [("paper", 2), ("ur5_3dof", 3)])
-def test_plot_writes_the_figure_set(tmp_path, capsys, config, axes) -> None:  # noqa: ANN001
+def test_plot_writes_the_figure_set(tmp_path, capsys, config, axes) -> None:
     from matplotlib.image import imread
 
     out = tmp_path / config
