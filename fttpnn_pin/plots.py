@@ -105,8 +105,15 @@ def _window(t: np.ndarray, span: Span) -> np.ndarray:
     return (t >= span[0]) & (t <= span[1])
 
 
-def _line(ax: Axes, t: np.ndarray, y: np.ndarray, key: str, span: Span | None = None,
-          label: str | None = None, **kw: Any) -> None:
+def _line(
+    ax: Axes,
+    t: np.ndarray,
+    y: np.ndarray,
+    key: str,
+    span: Span | None = None,
+    label: str | None = None,
+    **kw: Any,
+) -> None:
     sel = slice(None) if span is None else _window(t, span)
     tt, yy = thin(t[sel], y[sel])
     thin_line = key == "ctc"
@@ -114,8 +121,15 @@ def _line(ax: Axes, t: np.ndarray, y: np.ndarray, key: str, span: Span | None = 
     ax.plot(tt, yy, color=PALETTE.get(key, key), label=label or LABELS.get(key, key), **kw)
 
 
-def _funnel(ax: Axes, run: Run, axis: int, span: Span | None = None, absolute: bool = False,
-            color: str | None = None, label: str | None = None) -> None:
+def _funnel(
+    ax: Axes,
+    run: Run,
+    axis: int,
+    span: Span | None = None,
+    absolute: bool = False,
+    color: str | None = None,
+    label: str | None = None,
+) -> None:
     """Draw the bounds (13) of ``run`` on ``axis``; ``absolute``: the bound on |e_i|."""
     sel = slice(None) if span is None else _window(run.t, span)
     t, lo, hi = run.t[sel], run.bound_lo[sel, axis], run.bound_hi[sel, axis]
@@ -130,7 +144,7 @@ def _present(runs: Mapping[str, Run], keys: tuple[str, ...] = COMPARED) -> list[
     return [k for k in keys if k in runs]
 
 
-def plot_path(runs: Mapping[str, Run]) -> Figure:
+def plot_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
     """Figure 3: the tip's path in the plane against the desired circle, and a zoom on the end
     of the run where the controllers' steady-state offsets differ by millimetres."""
     fig = Figure(figsize=(12, 6), layout="constrained")
@@ -139,13 +153,19 @@ def plot_path(runs: Mapping[str, Run]) -> Figure:
     xd, keys = ref.xd, _present(runs, (*COMPARED, "ctc"))
     _, steady = spans(ref)
     for axes, span in ((ax, None), (zoom, steady)):
-        axes.plot(xd[:, 0], xd[:, 1], color=PALETTE["desired"], ls="--", lw=1.2,
-                  label=LABELS["desired"])
+        axes.plot(
+            xd[:, 0], xd[:, 1], color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"]
+        )
         for key in keys:
             sel = slice(None) if span is None else _window(runs[key].t, span)
             x = runs[key].x[sel]
-            axes.plot(x[:, 0], x[:, 1], color=PALETTE[key], lw=0.8 if key == "ctc" else 1.3,
-                      label=LABELS[key])
+            axes.plot(
+                x[:, 0],
+                x[:, 1],
+                color=PALETTE[key],
+                lw=0.8 if key == "ctc" else 1.3,
+                label=LABELS[key],
+            )
         axes.set(xlabel="$x_1$ [m]", ylabel="$x_2$ [m]", aspect="equal")
     ax.plot(*ref.x[0], "ko", ms=5, label="start $x(0)$")
     ax.set(title=f"tip path over {ref.t[-1]:.3g} s")
@@ -154,15 +174,18 @@ def plot_path(runs: Mapping[str, Run]) -> Figure:
     centre = xd[-1]
     half = float(np.clip(2.0 * max(np.abs(runs[k].e[-1]).max() for k in keys), 0.005, 0.15))
     zoom.plot(*centre, "k+", ms=10, label=f"$x_d$ at t = {ref.t[-1]:.3g} s")
-    zoom.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half),
-             title=f"zoom: path for t in [{steady[0]:.3g}, {steady[1]:.3g}] s near the final $x_d$")
+    zoom.set(
+        xlim=(centre[0] - half, centre[0] + half),
+        ylim=(centre[1] - half, centre[1] + half),
+        title=f"zoom: path for t in [{steady[0]:.3g}, {steady[1]:.3g}] s near the final $x_d$",
+    )
     zoom.legend(loc="upper left", fontsize=8)
     ax.indicate_inset_zoom(zoom, edgecolor="0.4")
-    fig.suptitle("Figure 3: end-effector path, desired circle vs. each controller")
+    fig.suptitle(title or "Figure 3: end-effector path, desired circle vs. each controller")
     return fig
 
 
-def plot_axis(runs: Mapping[str, Run], axis: int) -> Figure:
+def plot_axis(runs: Mapping[str, Run], axis: int, title: str | None = None) -> Figure:
     """Figures 4 and 5: x_i and the error e_i = x_di - x_i of each controller, with the funnel;
     zooms on the transient (first 1.2 T) and on the steady-state band."""
     ref = next(iter(runs.values()))
@@ -185,8 +208,12 @@ def plot_axis(runs: Mapping[str, Run], axis: int) -> Figure:
         ax.axhline(0.0, color="0.6", lw=0.6)
         ax.set(xlabel="t [s]", ylabel=f"$e_{i} = x_{{d{i}}} - x_{i}$ [m]")
     ax_x.set(xlabel="t [s]", ylabel=f"$x_{i}$ [m]", title=f"$x_{i}$: desired and tracked")
-    ax_e.set(yscale="log", xlabel="t [s]", ylabel=f"$|e_{i}|$ [m] (log)",
-             title=f"$|e_{i}|$ over the whole run against the preset bound (above it = outside)")
+    ax_e.set(
+        yscale="log",
+        xlabel="t [s]",
+        ylabel=f"$|e_{i}|$ [m] (log)",
+        title=f"$|e_{i}|$ over the whole run against the preset bound (above it = outside)",
+    )
     # Three decades under the final bound: e_2(0) = 0 would stretch the axis to 1e-16.
     ax_e.set_ylim(bottom=1e-3 * float(np.min(ref.bound_hi[:, axis])))
     ax_t.set(title=f"transient, t in [{transient[0]:g}, {transient[1]:.3g}] s")
@@ -197,11 +224,11 @@ def plot_axis(runs: Mapping[str, Run], axis: int) -> Figure:
     ax_s.set(ylim=(-lim, lim), title=f"steady state, t in [{steady[0]:.3g}, {steady[1]:.3g}] s")
     ax_x.legend(fontsize=8, ncols=4, loc="upper right")
     ax_e.legend(fontsize=8, ncols=4, loc="upper right")
-    fig.suptitle(f"Figure {4 + axis}: trajectory and error in the $x_{i}$ direction")
+    fig.suptitle(title or f"Figure {4 + axis}: trajectory and error in the $x_{i}$ direction")
     return fig
 
 
-def plot_estimates(run: Run) -> Figure:
+def plot_estimates(run: Run, title: str | None = None) -> Figure:
     """Figure 6: every element of the networks' H_x, C_x, g_x against Pinocchio's true values,
     and their relative errors over time."""
     m = run.gx_true.shape[1]
@@ -218,8 +245,9 @@ def plot_estimates(run: Run) -> Figure:
             ax = fig.add_subplot(grid[row, j])
             ax.plot(t, true[:, a, b], color=PALETTE["desired"], lw=1.0, label="Pinocchio (ideal)")
             ax.plot(t, est[:, a, b], color=PALETTE["fttpnn"], lw=1.0, label="network estimate")
-            ax.set(title=f"${names[name]}[{a + 1},{b + 1}]$", xlabel="t [s]",
-                   ylabel=f"[{units[name]}]")
+            ax.set(
+                title=f"${names[name]}[{a + 1},{b + 1}]$", xlabel="t [s]", ylabel=f"[{units[name]}]"
+            )
     for a in range(m):
         ax = fig.add_subplot(grid[2, a])
         ax.plot(t, run.gx_true[:, a], color=PALETTE["desired"], lw=1.0, label="Pinocchio (ideal)")
@@ -236,10 +264,16 @@ def plot_estimates(run: Run) -> Figure:
         rel = np.divide(err, scale, out=np.full_like(err, np.nan), where=scale > 0)
         ax.plot(t, rel, color=PALETTE["fttpnn"], ls=style, lw=1.2, label=f"${names[name]}$")
     ax.axhline(1.0, color="0.6", lw=0.6)
-    ax.set(yscale="log", xlabel="t [s]", ylabel=r"$\|\hat{M} - M\|_F / \|M\|_F$ [-]",
-           title="relative estimate error")
+    ax.set(
+        yscale="log",
+        xlabel="t [s]",
+        ylabel=r"$\|\hat{M} - M\|_F / \|M\|_F$ [-]",
+        title="relative estimate error",
+    )
     ax.legend(fontsize=8)
-    fig.suptitle("Figure 6: FTTP-NN network estimates of $H_x$, $C_x$, $g_x$ vs. true values")
+    fig.suptitle(
+        title or "Figure 6: FTTP-NN network estimates of $H_x$, $C_x$, $g_x$ vs. true values"
+    )
     return fig
 
 
@@ -265,16 +299,23 @@ def plot_velocity(runs: Mapping[str, Run]) -> Figure:
             _line(a2, run.t, run.dxd[:, i] - run.dx[:, i], key, steady)
         label = f"$\\dot x_{i + 1}$ [m/s]"
         a0.set(xlabel="t [s]", ylabel=label, title=f"$\\dot x_{i + 1}$, first {start[1]:.3g} s")
-        a1.set(xlabel="t [s]", ylabel=label, ylim=(-2.0 * amp, 2.0 * amp),
-               title=f"$\\dot x_{i + 1}$, whole run (clipped to 2 x desired amplitude)")
-        a2.set(xlabel="t [s]", ylabel=f"$\\dot e_{i + 1}$ [m/s]",
-               title=f"velocity error, t in [{steady[0]:.3g}, {steady[1]:.3g}] s")
+        a1.set(
+            xlabel="t [s]",
+            ylabel=label,
+            ylim=(-2.0 * amp, 2.0 * amp),
+            title=f"$\\dot x_{i + 1}$, whole run (clipped to 2 x desired amplitude)",
+        )
+        a2.set(
+            xlabel="t [s]",
+            ylabel=f"$\\dot e_{i + 1}$ [m/s]",
+            title=f"velocity error, t in [{steady[0]:.3g}, {steady[1]:.3g}] s",
+        )
     axes[0, 1].legend(fontsize=8, ncols=2)
     fig.suptitle("Figure 7: velocity tracking $\\dot x$ vs. $\\dot x_d$")
     return fig
 
 
-def plot_torque(runs: Mapping[str, Run]) -> Figure:
+def plot_torque(runs: Mapping[str, Run], title: str | None = None) -> Figure:
     """Figure 8: joint torques on a symmetric log scale (FTTP-NN's ~6e4 N m start next to
     steady tens of N m): the first 0.1 s and the whole run."""
     ref = next(iter(runs.values()))
@@ -283,14 +324,19 @@ def plot_torque(runs: Mapping[str, Run]) -> Figure:
     fig = Figure(figsize=(12, 3.8 * n), layout="constrained")
     axes = fig.subplots(n, 2, squeeze=False)
     for j in range(n):
-        for ax, span, where in ((axes[j, 0], start, f"first {start[1]:.3g} s"),
-                                (axes[j, 1], None, "whole run")):
+        for ax, span, where in (
+            (axes[j, 0], start, f"first {start[1]:.3g} s"),
+            (axes[j, 1], None, "whole run"),
+        ):
             for key in _present(runs, (*COMPARED, "ctc")):
                 _line(ax, runs[key].t, runs[key].tau[:, j], key, span)
             ax.set_yscale("symlog", linthresh=10.0)
             ax.axhline(0.0, color="0.6", lw=0.6)
-            ax.set(xlabel="t [s]", ylabel=rf"$\tau_{j + 1}$ [N m] (symlog)",
-                   title=f"joint {j + 1} torque, {where}")
+            ax.set(
+                xlabel="t [s]",
+                ylabel=rf"$\tau_{j + 1}$ [N m] (symlog)",
+                title=f"joint {j + 1} torque, {where}",
+            )
     axes[0, 1].legend(fontsize=8, ncols=2)
-    fig.suptitle("Figure 8: control inputs of joint 1 and joint 2")
+    fig.suptitle(title or "Figure 8: control inputs of joint 1 and joint 2")
     return fig

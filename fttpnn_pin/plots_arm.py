@@ -46,10 +46,20 @@ def write_figures(runs: Mapping[str, Run], out: str | Path) -> list[Path]:
     """
     folder = Path(out)
     ref = next(iter(runs.values()))
+    name = ref.meta.get("scenario", {}).get("name", "")
+    rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", range(ref.x.shape[1]))]
     m = ref.x.shape[1]
-    written = [save(plot_path(runs) if m == 2 else plot_path_3d(runs), folder / "path.png")]
-    written += [save(plot_axis(runs, i), folder / f"axis_{i + 1}.png") for i in range(m)]
-    written.append(save(plot_torque(runs), folder / "torque.png"))
+    path = (
+        plot_path(runs, title=f"{name}: tip path in the world {rows[0]}-{rows[1]} plane")
+        if m == 2
+        else plot_path_3d(runs)
+    )
+    written = [save(path, folder / "path.png")]
+    for i in range(m):
+        title = f"{name}: $x_{i + 1}$ (world {rows[i]}) and its error against the funnel"
+        written.append(save(plot_axis(runs, i, title=title), folder / f"axis_{i + 1}.png"))
+    written.append(save(plot_torque(runs, title=f"{name}: joint torques"), folder / "torque.png"))
     if "fttpnn" in runs and "Hx_hat" in runs["fttpnn"]:
-        written.append(save(plot_estimates(runs["fttpnn"]), folder / "estimates.png"))
+        title = f"{name}: FTTP-NN estimates of $H_x$, $C_x$, $g_x$ vs. Pinocchio's true values"
+        written.append(save(plot_estimates(runs["fttpnn"], title=title), folder / "estimates.png"))
     return written
