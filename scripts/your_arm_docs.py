@@ -1,0 +1,83 @@
+"""Regenerate the worked examples of docs/your-arm.md: runs, figures and tables.
+
+    .venv/bin/python scripts/your_arm_docs.py [--reuse]
+
+Runs `compare --plot` on the shipped `double_pendulum` and `ur5_3dof` scenarios into
+results/your-arm/<name>/ (``--reuse``: keep runs already there), copies two figures of each
+into docs/figures/, and rewrites the tables between the GENERATED markers of the page from
+the runs' summary.json files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+from pathlib import Path
+
+from fttpnn_pin.cli import main as cli
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGE = ROOT / "docs" / "your-arm.md"
+EXAMPLES = {"double_pendulum": ("double_pendulum", 2), "ur5_3dof": ("ur5", 3)}
+CONTROLLERS = ("fttpnn", "pid", "robust", "ctc")
+
+
+def _fmt(v: object) -> str:
+    if v is None:
+        return "never"
+    if isinstance(v, int):
+        return str(v)
+    return f"{v:.3g}"
+
+
+def table(folder: Path) -> str:
+    """Markdown metrics table of the runs in ``folder`` (one sub-folder per controller)."""
+    rows = [
+        "| controller | settle into band [s] | max \\|e\\| after T [m] | RMS e after T [m] "
+        "| peak \\|τ\\| [N m] | funnel violations | rel. error of Ĥx, Ĉx, ĝx after T |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    band = None
+    for name in CONTROLLERS:
+        s = json.loads((folder / name / "summary.json").read_text())
+        band = s["band"]
+        est = s["estimate_errors_after_T"]
+        est_text = "-" if est is None else ", ".join(f"{est[k]:.2g}" for k in ("Hx", "Cx", "gx"))
+        rows.append(
+            f"| {name} | {_fmt(s['settling_time'])} | {_fmt(s['max_abs_error_after_T'])} "
+            f"| {_fmt(s['rms_error_after_T'])} | {_fmt(s['peak_torque'])} "
+            f"| {s['funnel_violations']} | {est_text} |"
+        )
+    rows.append("")
+    rows.append(f"Band: {band} m (the paper's 0.03 scaled by s); 10 s runs at Ts = 0.05 ms.")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--reuse", action="store_true", help="keep runs already in results/")
+    args = parser.parse_args()
+    text = PAGE.read_text()
+    for config, (short, axis) in EXAMPLES.items():
+        out = ROOT / "results" / "your-arm" / config
+        if not (args.reuse and (out / "path.png").is_file()):
+            if cli(["compare", "--config", config, "--out", str(out), "--plot"]) != 0:
+                raise SystemExit(f"compare --config {config} failed")
+        shutil.copyfile(out / "path.png", ROOT / "docs" / "figures" / f"your_arm_{short}_path.png")
+        shutil.copyfile(
+            out / f"axis_{axis}.png", ROOT / "docs" / "figures" / f"your_arm_{short}_axis_{axis}.png"
+        )
+        begin, end = f"<!-- BEGIN GENERATED {config} -->", f"<!-- END GENERATED {config} -->"
+        block = f"{begin}\n{table(out)}\n{end}"
+        pattern = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.DOTALL)
+        if not pattern.search(text):
+            raise SystemExit(f"{PAGE} has no {begin} ... {end} block")
+        text = pattern.sub(lambda _m, b=block: b, text, count=1)
+    PAGE.write_text(text)
+    print(f"updated {PAGE}")
+
+
+if __name__ == "__main__":
+    main()
