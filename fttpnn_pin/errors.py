@@ -38,6 +38,9 @@ class ConfigError(FttpnnError):
         super().__init__(message)
         self.key = key
 
+    def __reduce__(self) -> tuple:  # typed fields must survive worker processes
+        return (type(self), (str(self), self.key))
+
 
 class UnreachableError(FttpnnError):
     """A workspace point lies outside the arm's reachable annulus, eq. (4).
@@ -59,6 +62,9 @@ class UnreachableError(FttpnnError):
         self.point = point
         self.radius = radius
         self.annulus = annulus
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.point, self.radius, self.annulus))
 
 
 class FunnelViolationError(FttpnnError):
@@ -87,6 +93,10 @@ class FunnelViolationError(FttpnnError):
         self.smallest_beta0 = smallest_beta0
         self.smallest_eta = smallest_eta
 
+    def __reduce__(self) -> tuple:
+        args = (self.axis, self.error, self.bound, self.smallest_beta0, self.smallest_eta)
+        return (type(self), args)
+
 
 class SimulationDiverged(FttpnnError):
     """The closed loop left the numbers a real arm could have (non-finite or absurd).
@@ -105,6 +115,9 @@ class SimulationDiverged(FttpnnError):
         self.time = time
         self.step = step
         self.reason = reason
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (self.time, self.step, self.reason))
 
 
 class ViewerError(FttpnnError):

@@ -50,6 +50,8 @@ class FttpnnGains:
         width: Gaussian width b in s_j = exp(-||Xi - mu_j||^2 / b^2), eq. (8).
         transform: True drives the loop with the transformed error eps (17); False with the
             raw error e (the plain adaptive law of the notes, for comparison).
+        leakage: sigma-modification -sigma W added to (42)-(44) [1/s]; 0 is the paper's law
+            (docs/controller.md, "bursting").
     """
 
     K: float = 30.0
@@ -63,10 +65,14 @@ class FttpnnGains:
     centre_max: float = 1.5
     width: float = 10.0
     transform: bool = True
+    leakage: float = 0.0
 
     def __post_init__(self) -> None:
         _check_positive(
-            self, "fttpnn", allow_zero=("Es", "A", "B", "C"), signed=("centre_min", "centre_max")
+            self,
+            "fttpnn",
+            allow_zero=("Es", "A", "B", "C", "leakage"),
+            signed=("centre_min", "centre_max"),
         )
         if not isinstance(self.nodes, int) or self.nodes < 1:
             raise ConfigError(

@@ -99,11 +99,14 @@ def adapt(
     gain_b: float,
     gain_c: float,
     dt: float,
+    leakage: float = 0.0,
 ) -> None:  # pragma: no cover
     """One explicit-Euler step of the adaptive laws (42)-(44), in place.
 
     d theta_kj/dt = A xi(phi) ddxr_j r_k (42), d n_kj/dt = B zeta(Phi) dxr_j r_k (43),
-    d m_k/dt = C xi(phi) r_k (44): the signs that make (48) collapse to (49).
+    d m_k/dt = C xi(phi) r_k (44): the signs that make (48) collapse to (49). With
+    ``leakage`` sigma > 0 each law gets the term -sigma W (sigma-modification, not in the
+    paper), which bounds the weights without persistent excitation.
 
     Args:
         r: filtered error r = dxr - dx [m/s], (m,).
@@ -111,9 +114,15 @@ def adapt(
         ddxr: reference acceleration [m/s^2], (m,).
         gain_a, gain_b, gain_c: A, B, C (scalar multiples of the identity).
         dt: control period [s].
+        leakage: sigma [1/s]; 0 for the paper's laws.
     """
     m = m_w.shape[0]
     nodes = s_phi.shape[0]
+    if leakage != 0.0:
+        keep = 1.0 - leakage * dt
+        theta *= keep
+        n_w *= keep
+        m_w *= keep
     for k in range(m):
         rk = r[k] * dt
         for j in range(m):

@@ -73,3 +73,16 @@ def test_laws_reduce_a_known_model_error() -> None:
     assert residuals[0] > 10
     assert np.all(np.diff(residuals[:60]) < 0)  # later it sits at rounding level
     assert residuals[-1] < 1e-9 * residuals[0]
+
+
+def test_leakage_decays_weights_without_error() -> None:
+    rng = np.random.default_rng(5)
+    theta, n_w, m_w = (rng.normal(size=s.shape) for s in new_weights(2, 7))
+    before = [w.copy() for w in (theta, n_w, m_w)]
+    s = np.ones(7)
+    zero = np.zeros(2)
+    adapt(theta, n_w, m_w, s, s, zero, zero, zero, 2.0, 0.1, 5.0, 1e-3, 0.5)
+    for w, w0 in zip((theta, n_w, m_w), before, strict=True):
+        assert np.allclose(w, (1 - 0.5e-3) * w0, rtol=1e-15)
+    adapt(theta, n_w, m_w, s, s, zero, zero, zero, 2.0, 0.1, 5.0, 1e-3, 0.0)  # paper: no decay
+    assert np.array_equal(m_w, (1 - 0.5e-3) * before[2])

@@ -108,7 +108,7 @@ def _step(
         for j in range(m):
             acc += hx[k, j] * ddxr[j] + cx[k, j] * dxr[j]
         tau_x[k] = acc
-    adapt(theta, n_w, m_w, s_phi, s_big, r, dxr, ddxr, ga, gb, gc, dt)
+    adapt(theta, n_w, m_w, s_phi, s_big, r, dxr, ddxr, ga, gb, gc, dt, par[14])
     tau = np.zeros(n)
     for jnt in range(n):
         acc = 0.0
@@ -156,6 +156,7 @@ class FttpnnController:
                 f.params.eta_hi,
                 1.0 if g.transform else 0.0,
                 EPS_LIMIT,
+                g.leakage,
             ]
         )
         self._eps = np.zeros(m)
