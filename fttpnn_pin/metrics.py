@@ -66,8 +66,9 @@ def summarize(
     Returns:
         settling time into ``band`` [s] (None if never), max |e| after T [m], RMS of ||e||
         over the run and after T [m], IAE = int sum_i |e_i| dt [m s], peak and RMS torque per
-        joint [N m], funnel violations (samples with e outside (13); count and first time
-        [s]), and the networks' relative RMS estimate errors after T (FTTP-NN only).
+        joint [N m], funnel violations (samples with e outside (13): count, first time [s],
+        and count x Ts [s], which does not depend on the period), and the networks'
+        relative RMS estimate errors after T (FTTP-NN only).
     """
     t, e, tau = run.t, run.e, run.tau
     scenario = run.meta["scenario"]
@@ -96,6 +97,7 @@ def summarize(
         "peak_torque_per_joint": np.abs(tau).max(axis=0).tolist(),
         "rms_torque_per_joint": np.sqrt(np.mean(tau**2, axis=0)).tolist(),
         "funnel_violations": int(outside.sum()),
+        "time_outside_funnel": float(outside.sum() * ts),
         "first_violation_time": first,
         "estimate_errors_after_T": _estimate_errors(run, T),
     }

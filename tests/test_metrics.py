@@ -38,6 +38,7 @@ def test_summary_numbers() -> None:
     assert s["settling_time"] == pytest.approx(0.61)
     assert s["max_abs_error_after_T"] == pytest.approx(0.05)
     assert s["funnel_violations"] == 20 and s["first_violation_time"] == 0.0
+    assert s["time_outside_funnel"] == pytest.approx(0.2)
     assert s["iae"] == pytest.approx((20 * 0.2 + 0.05) * 0.01)
     assert s["peak_torque"] == 100.0 and s["peak_torque_per_joint"] == [100.0, 2.0]
     assert s["rms_torque_per_joint"][1] == pytest.approx(2.0)
