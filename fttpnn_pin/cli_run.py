@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,17 @@ def configure_parser(parser: argparse.ArgumentParser, command: str) -> None:
     if command == "simulate":
         parser.add_argument("--controller", choices=CONTROLLERS, default="fttpnn")
     parser.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
+    parser.add_argument(
+        "--urdf",
+        metavar="PATH",
+        help="arm to simulate (= --set arm.urdf=PATH); a file or package://example-robot-data/...",
+    )
+    parser.add_argument("--tip-frame", metavar="NAME", help="controlled frame (= arm.tip_frame)")
+    parser.add_argument(
+        "--gravity",
+        metavar="GX,GY,GZ",
+        help="world gravity [m/s^2] (= arm.gravity); write --gravity=-9.8,0,0 if it starts with -",
+    )
     parser.add_argument("--out", metavar="DIR", help=f"output folder (default: results/{command})")
     parser.add_argument(
         "--set",
@@ -49,9 +61,16 @@ def configure_parser(parser: argparse.ArgumentParser, command: str) -> None:
 
 def _scenario(args: argparse.Namespace) -> Scenario:
     scenario = load_scenario(args.config)
-    overrides = list(args.set)
+    overrides = []
+    if args.urdf is not None:
+        overrides.append(f"arm.urdf={json.dumps(args.urdf)}")
+    if args.tip_frame is not None:
+        overrides.append(f"arm.tip_frame={json.dumps(args.tip_frame)}")
+    if args.gravity is not None:
+        overrides.append(f"arm.gravity=[{args.gravity}]")
     if args.duration is not None:
         overrides.append(f"timing.duration={args.duration!r}")
+    overrides += list(args.set)  # explicit --set wins
     return apply_overrides(scenario, overrides) if overrides else scenario
 
 

@@ -91,3 +91,30 @@ def test_plot_writes_the_figure_set(tmp_path, capsys, config, axes) -> None:
         image = imread(out / name)
         assert image.shape[0] > 200 and image[..., :3].std() > 0.01, name  # drawn, not blank
     assert not (out / f"axis_{axes + 1}.png").exists()
+
+
+def test_urdf_tip_frame_and_gravity_options(tmp_path, capsys) -> None:
+    urdf = (
+        "package://example-robot-data/robots/double_pendulum_description/urdf/double_pendulum.urdf"
+    )
+    out = tmp_path / "dp"
+    args = [
+        "simulate",
+        "--config",
+        "double_pendulum",
+        "--urdf",
+        urdf,
+        "--tip-frame",
+        "link2",
+        "--gravity=0,0,-9.81",
+        "--duration",
+        "0.02",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    run = load_run(out)
+    assert run.meta["scenario"]["arm"]["urdf"] == urdf
+    assert run.meta["gravity"] == [0.0, 0.0, -9.81] and run.meta["workspace_rows"] == [1, 2]
+    assert main([*args[:-2], "--out", str(tmp_path / "bad"), "--gravity=0,1"]) == 2
+    assert "arm.gravity" in capsys.readouterr().err
