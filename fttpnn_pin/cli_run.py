@@ -8,11 +8,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .arm_config import arm_for
 from .controllers import CONTROLLERS
 from .errors import ConfigError
 from .metrics import summarize
 from .scenario import Scenario, apply_overrides, load_scenario
-from .simulate import arm_for, simulate
+from .simulate import simulate
 
 __all__ = ["configure_parser", "format_table", "run"]
 

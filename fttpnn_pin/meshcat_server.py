@@ -115,7 +115,7 @@ def start_server(timeout: float = 20.0) -> MeshcatServer:
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
     # stderr goes to a file, not a pipe nobody reads: meshcat logs every websocket.
-    log = tempfile.TemporaryFile()
+    log = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server process
     proc = subprocess.Popen(
         [sys.executable, "-u", "-m", "fttpnn_pin.meshcat_server", "--parent-pid", str(os.getpid())],
         stdin=subprocess.DEVNULL,

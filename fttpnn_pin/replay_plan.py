@@ -71,14 +71,14 @@ class ReplayPlan:
 def load_run_arm(run: Run) -> Arm:
     """Load the arm a run was made with, visual geometry included, from its meta.
 
-    The simulator's :func:`~fttpnn_pin.simulate.arm_from_meta` reads ``urdf``, ``gravity``
+    The simulator's :func:`~fttpnn_pin.arm_config.arm_from_meta` reads ``urdf``, ``gravity``
     and the scenario's arm table (tip frame and offset, kept and locked joints).
 
     Raises:
         RunFileError: the URDF is gone, no longer loads, or does not fit the run's
             workspace rows and array shapes.
     """
-    from .simulate import arm_from_meta
+    from .arm_config import arm_from_meta
 
     if not isinstance(run.meta.get("scenario", {}), dict):
         raise RunFileError("the run's meta has no scenario table; it was not written by fttpnn-pin")

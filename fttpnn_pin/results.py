@@ -61,10 +61,13 @@ class Run:
     Attributes:
         arrays: name -> array, see the module docstring for names, shapes and units.
         meta: JSON-serialisable metadata.
+        wall_time: wall-clock time the simulation took [s] (not saved: it would make the
+            same run's files differ).
     """
 
     arrays: Mapping[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
+    wall_time: float | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         missing = [k for k in REQUIRED_ARRAYS if k not in self.arrays]

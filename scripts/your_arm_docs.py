@@ -62,14 +62,16 @@ def main() -> None:
     text = PAGE.read_text()
     for config, (short, axis) in EXAMPLES.items():
         out = ROOT / "results" / "your-arm" / config
-        if not (args.reuse and (out / "path.png").is_file()):
-            if cli(["compare", "--config", config, "--out", str(out), "--plot"]) != 0:
-                raise SystemExit(f"compare --config {config} failed")
+        fresh = not (args.reuse and (out / "path.png").is_file())
+        if fresh and cli(["compare", "--config", config, "--out", str(out), "--plot"]) != 0:
+            raise SystemExit(f"compare --config {config} failed")
         shutil.copyfile(out / "path.png", ROOT / "docs" / "figures" / f"your_arm_{short}_path.png")
         shutil.copyfile(
-            out / f"axis_{axis}.png", ROOT / "docs" / "figures" / f"your_arm_{short}_axis_{axis}.png"
+            out / f"axis_{axis}.png",
+            ROOT / "docs" / "figures" / f"your_arm_{short}_axis_{axis}.png",
         )
-        begin, end = f"<!-- BEGIN GENERATED {config} -->", f"<!-- END GENERATED {config} -->"
+        begin = f"<!-- BEGIN GENERATED {config} -->"
+        end = f"<!-- END GENERATED {config} -->"
         block = f"{begin}\n{table(out)}\n{end}"
         pattern = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.DOTALL)
         if not pattern.search(text):

@@ -109,7 +109,7 @@ def test_transform_rate_matches_finite_difference(
     h = 1e-6 * T
     lo = max(t - h, 0.0)
     de = (e_of(t + h) - e_of(lo)) / (t + h - lo)
-    eps_of = lambda s: f.transform(np.array([e_of(s)]), f.beta(s))[0]
+    eps_of = lambda s: f.transform(np.array([e_of(s)]), f.beta(s))[0]  # noqa: E731
     fd = (eps_of(t + h) - eps_of(lo)) / (t + h - lo)
     eps = eps_of(t)
     rate = f.transform_rate(

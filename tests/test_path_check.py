@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from fttpnn_pin import apply_overrides, paper_scenario, simulate
+from fttpnn_pin.arm_config import arm_for
 from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.path_check import check_path
-from fttpnn_pin.simulate import arm_for
 from fttpnn_pin.trajectory import Circle
 
 

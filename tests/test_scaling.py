@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from fttpnn_pin import load_scenario, paper_scenario
+from fttpnn_pin.arm_config import arm_for
 from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.scaling import scale_scenario, workspace_inertia_scale
-from fttpnn_pin.simulate import arm_for
 
 
 def _shipped(name: str):
@@ -27,7 +27,7 @@ def test_loop_stiffness_is_invariant() -> None:
     """Lambda pi / (2 eta beta_inf), the gain the transformation puts on a small error."""
     s = paper_scenario()
     t = scale_scenario(s, 0.1, 0.3)
-    stiff = lambda x: x.fttpnn.Lambda / (x.funnel.eta_hi * x.funnel.beta_inf)
+    stiff = lambda x: x.fttpnn.Lambda / (x.funnel.eta_hi * x.funnel.beta_inf)  # noqa: E731
     assert stiff(t) == pytest.approx(stiff(s))
     assert t.evaluation.band == pytest.approx(0.003)
     assert pytest.approx(2.0 * 0.3 / 0.01) == t.fttpnn.A

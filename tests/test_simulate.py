@@ -42,7 +42,7 @@ def test_run_file_reintegrates(short_run, tmp_path) -> None:
     model.gravity.linear = np.array(meta["gravity"])
     data = model.createData()
     h = meta["control_period"] / meta["plant_substeps"]
-    f = lambda q, v, tau: pin.aba(model, data, q, v, tau)
+    f = lambda q, v, tau: pin.aba(model, data, q, v, tau)  # noqa: E731
     for k in (0, 1, 17, 400, run.t.size - 2):
         q, v, tau = run.q[k], run.dq[k], run.tau[k]
         for _ in range(meta["plant_substeps"]):

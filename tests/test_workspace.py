@@ -105,9 +105,9 @@ def test_property_1_hx_symmetric_positive_definite(arm, source):
 def test_property_2_dhx_minus_2cx_is_skew(arm, source):
     data = arm.new_data()
     if source == "analytic":
-        model = lambda q, dq: analytic_workspace_dynamics(q, dq, P)
+        model = lambda q, dq: analytic_workspace_dynamics(q, dq, P)  # noqa: E731
     else:
-        model = lambda q, dq: pinocchio_workspace_dynamics(arm, data, q, dq)
+        model = lambda q, dq: pinocchio_workspace_dynamics(arm, data, q, dq)  # noqa: E731
     for q, dq, _tau in regular_states(100):
         dHx = rate_of_hx(model, q, dq)
         N = dHx - 2 * model(q, dq)[1]
@@ -159,7 +159,7 @@ def test_three_joint_arm_workspace_dynamics(spatial_3r_urdf):
     arm3 = load_arm(spatial_3r_urdf)
     assert arm3.n == arm3.m == 3
     data = arm3.new_data()
-    model = lambda q, dq: pinocchio_workspace_dynamics(arm3, data, q, dq)
+    model = lambda q, dq: pinocchio_workspace_dynamics(arm3, data, q, dq)  # noqa: E731
     rng = np.random.default_rng(11)
     checked = 0
     while checked < 50:
