@@ -96,6 +96,39 @@ class Run:
         """Control period Ts [s]."""
         return float(self.meta["control_period"])
 
+    def summary(self) -> dict[str, Any]:
+        """The metrics of :func:`fttpnn_pin.metrics.summarize` (as ``summary.json`` holds)."""
+        from .metrics import summarize
+
+        return summarize(self)
+
+    def plot(self, kind: str = "axis", axis: int = 0) -> Any:
+        """A Matplotlib Figure of this run (nothing is shown; save it or display it).
+
+        Args:
+            kind: ``path`` (tip path vs the desired one), ``axis`` (x_i and e_i with the
+                funnel), ``torque``, ``estimates`` (networks vs truth, FTTP-NN runs) or
+                ``errors`` (every axis against the funnel, and eps).
+            axis: workspace coordinate for ``kind="axis"``.
+        """
+        from . import plots, plots_arm, plots_studies
+
+        runs = {self.controller: self}
+        makers = {
+            "path": lambda: (
+                plots.plot_path(runs) if self.x.shape[1] == 2 else plots_arm.plot_path_3d(runs)
+            ),
+            "axis": lambda: plots.plot_axis(runs, axis, title=f"{self.controller}: x_{axis + 1}"),
+            "torque": lambda: plots.plot_torque(runs, title=f"{self.controller}: joint torques"),
+            "estimates": lambda: plots.plot_estimates(self),
+            "errors": lambda: plots_studies.plot_errors(runs),
+        }
+        if kind not in makers:
+            raise ValueError(f"unknown plot kind {kind!r}; choose one of {', '.join(makers)}")
+        if kind == "estimates" and "Hx_hat" not in self:
+            raise ValueError("this run has no network estimates (only FTTP-NN runs do)")
+        return makers[kind]()
+
     def save(self, directory: str | Path, summary: Mapping[str, Any] | None = None) -> Path:
         """Write ``run.npz`` (and ``summary.json`` if given) into ``directory``.
 

@@ -69,3 +69,19 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch) -> None:
     with pytest.raises(OSError, match="disk full"):
         _run().save(tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_plot_and_summary_helpers() -> None:
+    from matplotlib.figure import Figure
+
+    from fttpnn_pin import apply_overrides, paper_scenario, simulate
+
+    run = simulate(apply_overrides(paper_scenario(), ["timing.duration=0.05"]), "fttpnn")
+    assert run.summary()["controller"] == "fttpnn"
+    for kind in ("path", "axis", "torque", "estimates", "errors"):
+        assert isinstance(run.plot(kind), Figure)
+    with pytest.raises(ValueError, match="unknown plot kind"):
+        run.plot("bode")
+    pid = simulate(apply_overrides(paper_scenario(), ["timing.duration=0.05"]), "pid")
+    with pytest.raises(ValueError, match="no network estimates"):
+        pid.plot("estimates")
