@@ -8,13 +8,15 @@ added to the torque at every stage.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 from numba import njit
 
 from .arm import Arm
 
-__all__ = ["Plant", "rk4_step"]
+__all__ = ["Plant", "rk4_step", "with_tip_mass"]
 
 
 @njit(cache=True)
@@ -69,6 +71,16 @@ def rk4_step(
     return _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
 
 
+def with_tip_mass(arm: Arm, mass: float) -> Arm:
+    """A copy of ``arm`` whose model carries an extra point mass [kg] at the tip frame."""
+    model = pin.Model(arm.model)
+    frame = model.frames[arm.tip_frame_id]
+    joint = frame.parentJoint
+    point = pin.Inertia(mass, frame.placement.translation, np.zeros((3, 3)))
+    model.inertias[joint] = model.inertias[joint] + point
+    return dataclasses.replace(arm, model=model)
+
+
 class Plant:
     """The arm's forward dynamics over one control period.
 
@@ -85,6 +97,11 @@ class Plant:
         self._data = arm.new_data()
         damping = np.array(arm.model.damping, dtype=float)
         self.damping = damping if np.any(damping) else None
+
+    def add_tip_mass(self, mass: float) -> None:
+        """From now on the plant carries ``mass`` [kg] more at the tip (``arm`` is replaced)."""
+        self.arm = with_tip_mass(self.arm, mass)
+        self._data = self.arm.new_data()
 
     def hold(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(q, dq) one control period later under the held joint torque ``tau`` [N m]."""

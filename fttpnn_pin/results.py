@@ -16,7 +16,9 @@ t_k = k Ts, k = 0 .. N-1:
 
 Re-integrating ``tau[k]`` from ``(q[k], dq[k])`` over one period with RK4 on
 ``pinocchio.aba`` (``plant_substeps`` steps; joint torque ``tau[k] - d * dq`` at each stage
-when ``meta["plant_joint_damping"]`` lists a URDF damping d) lands on ``(q[k+1], dq[k+1])``.
+when ``meta["plant_joint_damping"]`` lists a URDF damping d; from ``meta["plant_payload"]
+["time"]`` on, the model with that point mass added at the tip frame) lands on
+``(q[k+1], dq[k+1])``.
 """
 
 from __future__ import annotations

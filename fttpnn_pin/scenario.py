@@ -17,7 +17,7 @@ from typing import Any
 from .errors import ConfigError
 from .funnel import FunnelParams
 from .gains import CtcGains, FttpnnGains, PidGains, RobustGains
-from .scenario_parts import ArmConfig, Evaluation, Guard, InitialState, Timing
+from .scenario_parts import ArmConfig, Evaluation, Guard, InitialState, Payload, Timing
 from .trajectory import Circle
 
 if sys.version_info >= (3, 11):
@@ -30,6 +30,7 @@ __all__ = [
     "Evaluation",
     "Guard",
     "InitialState",
+    "Payload",
     "Scenario",
     "Timing",
     "apply_overrides",
@@ -57,6 +58,7 @@ class Scenario:
     ctc: CtcGains = field(default_factory=CtcGains)
     guard: Guard = field(default_factory=Guard)
     evaluation: Evaluation = field(default_factory=Evaluation)
+    payload: Payload = field(default_factory=Payload)
 
     def __post_init__(self) -> None:
         if len(self.initial.x0) != self.trajectory.dim:
@@ -79,6 +81,7 @@ _SECTIONS: dict[str, type] = {
     "ctc": CtcGains,
     "guard": Guard,
     "evaluation": Evaluation,
+    "payload": Payload,
 }
 
 

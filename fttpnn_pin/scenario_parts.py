@@ -1,4 +1,4 @@
-"""The small sections of a scenario: arm, initial state, timing, guard, evaluation.
+"""The small sections of a scenario: arm, initial state, timing, guard, evaluation, payload.
 
 Each is a frozen dataclass validated on construction; :class:`fttpnn_pin.scenario.Scenario`
 holds one of each (with the funnel, the trajectory and the gains).
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from .errors import ConfigError
 
-__all__ = ["ArmConfig", "Evaluation", "Guard", "InitialState", "Timing"]
+__all__ = ["ArmConfig", "Evaluation", "Guard", "InitialState", "Payload", "Timing"]
 
 
 @dataclass(frozen=True)
@@ -134,3 +134,25 @@ class Evaluation:
             raise ConfigError(
                 f"evaluation.band = {self.band} must be > 0 [m]", key="evaluation.band"
             )
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A point mass that lands on the tip during the run (a robustness case, not the paper's).
+
+    The plant's model gains the mass at the tip frame from ``time`` on; no controller is
+    told (the computed-torque reference keeps the nominal model too).
+
+    Attributes:
+        mass: added mass [kg]; 0 for none.
+        time: when it is added [s].
+    """
+
+    mass: float = 0.0
+    time: float = 4.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.mass) and self.mass >= 0):
+            raise ConfigError(f"payload.mass = {self.mass} must be >= 0 [kg]", key="payload.mass")
+        if not (math.isfinite(self.time) and self.time >= 0):
+            raise ConfigError(f"payload.time = {self.time} must be >= 0 [s]", key="payload.time")

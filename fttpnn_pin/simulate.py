@@ -131,8 +131,14 @@ def simulate(
     log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=controller == "fttpnn")
     kin_data, truth_data = arm.new_data(), arm.new_data()
     report_every = max(1, steps // 100)
+    payload = scenario.payload
+    payload_step = (
+        int(np.ceil(payload.time / ref.control_period - 1e-9)) if payload.mass > 0 else -1
+    )
     started = time.perf_counter()
     for k in range(steps + 1):
+        if k == payload_step:  # the plant changes; the truth logged for plots follows it
+            plant.add_tip_mass(payload.mass)
         x, dx, J, Jdot = arm.kinematics(kin_data, q, dq)
         tau = ctrl.torque(k, q, dq, x, dx, J, Jdot)
         peak = np.abs(tau).max()
@@ -145,7 +151,7 @@ def simulate(
         log.record(k, q, dq, tau, x, dx, ctrl)
         if k % model_every == 0:
             try:
-                truth = pinocchio_workspace_dynamics(arm, truth_data, q, dq)
+                truth = pinocchio_workspace_dynamics(plant.arm, truth_data, q, dq)
             except np.linalg.LinAlgError:
                 raise SimulationDiverged(ref.t[k], k, "the Jacobian is singular") from None
             log.record_model(k, truth, ctrl.estimates())
@@ -172,6 +178,9 @@ def simulate(
         "plant_substeps": timing.plant_substeps,
         "plant_integrator": "rk4",
         "plant_joint_damping": [] if plant.damping is None else plant.damping.tolist(),
+        "plant_payload": {"mass": payload.mass, "time": float(ref.t[payload_step])}
+        if payload_step >= 0 and payload_step <= steps
+        else None,
         "model_log_period": model_every * ref.control_period,
         "urdf": str(arm.urdf_path),
         "tip_frame": arm.tip_frame,

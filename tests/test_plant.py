@@ -70,3 +70,16 @@ def test_damping_is_applied_and_dissipates() -> None:
     for _ in range(200):
         q, dq = free.hold(q, dq, np.zeros(2))
     assert energy(q, dq) == pytest.approx(e0, rel=1e-6)
+
+
+def test_tip_mass_adds_m_jt_j_to_the_inertia() -> None:
+    from fttpnn_pin.plant import with_tip_mass
+
+    arm = load_arm()
+    heavy = with_tip_mass(arm, 0.5)
+    q = np.array([0.4, 1.1])
+    d0, d1 = arm.new_data(), heavy.new_data()
+    _x, _dx, J, _Jd = arm.kinematics(d0, q, np.zeros(2))
+    added = pin.crba(heavy.model, d1, q) - pin.crba(arm.model, d0, q)
+    assert np.allclose(np.triu(added), np.triu(0.5 * J.T @ J), atol=1e-12)
+    assert arm.model.inertias[2].mass == pytest.approx(1.74)  # the original is untouched

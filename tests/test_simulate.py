@@ -128,3 +128,44 @@ def test_ctc_tracks_with_the_true_model() -> None:
     run = simulate(apply_overrides(paper_scenario(), ["timing.duration=1.0"]), "ctc")
     s = summarize(run, preset_time=0.8)
     assert s["max_abs_error_after_T"] < 1e-3
+
+
+def test_payload_lands_on_the_plant_only() -> None:
+    from fttpnn_pin.arm_config import arm_for
+    from fttpnn_pin.plant import with_tip_mass
+
+    scenario = apply_overrides(
+        paper_scenario(), ["timing.duration=0.4", "payload.mass=0.5", "payload.time=0.2"]
+    )
+    run = simulate(scenario, "fttpnn")
+    assert run.meta["plant_payload"] == {"mass": 0.5, "time": pytest.approx(0.2)}
+    from fttpnn_pin.workspace import pinocchio_workspace_dynamics
+
+    nominal = arm_for(scenario)
+    rows = np.searchsorted(run.t, run.t_model)
+    gx_nominal = np.array(
+        [
+            pinocchio_workspace_dynamics(nominal, nominal.new_data(), run.q[k], run.dq[k])[2]
+            for k in rows
+        ]
+    )
+    # a point mass at the tip adds exactly its weight, (0, 0.5 * 9.8) N, to g_x (52)
+    added = run.gx_true - gx_nominal
+    after = run.t_model >= 0.2 - 1e-12
+    assert np.allclose(added[~after], 0.0, atol=1e-9)
+    assert np.allclose(added[after], [0.0, 4.9], atol=1e-9)
+    # re-integration after the payload needs the loaded model
+    heavy = with_tip_mass(arm_for(scenario), 0.5)
+    data = heavy.new_data()
+    k = int(np.searchsorted(run.t, 0.3))
+    q, v, tau = run.q[k], run.dq[k], run.tau[k]
+    h = run.meta["control_period"]
+    f = lambda q, v: pin.aba(heavy.model, data, q, v, tau)  # noqa: E731
+    k1 = f(q, v)
+    k2 = f(q + h / 2 * v, v + h / 2 * k1)
+    k3 = f(q + h / 2 * (v + h / 2 * k1), v + h / 2 * k2)
+    k4 = f(q + h * (v + h / 2 * k2), v + h * k3)
+    assert np.allclose(v + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4), run.dq[k + 1], atol=1e-10)
+    assert (
+        simulate(apply_overrides(scenario, ["payload.mass=0"]), "pid").meta["plant_payload"] is None
+    )
