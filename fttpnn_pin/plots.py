@@ -1,5 +1,6 @@
 """Figures 3-8 of the paper's Section 4, drawn from recorded runs (Figures 9-11:
-:mod:`fttpnn_pin.plots_studies`).
+:mod:`fttpnn_pin.plots_studies`; the shared colours, windows and drawing helpers:
+:mod:`fttpnn_pin.plots_style`, whose public names are re-exported here).
 
 Every function takes :class:`~fttpnn_pin.results.Run` objects, keyed by controller name
 where several are compared, and returns a Matplotlib Figure; :func:`save` writes it. Nothing
@@ -12,18 +13,28 @@ torque spike next to tens of N m), a second panel or a log scale shows it.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
-from typing import Any
 
-import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from .plots_style import (
+    COMPARED,
+    LABELS,
+    PALETTE,
+    _abs_error_axes,
+    _funnel,
+    _line,
+    _present,
+    _start,
+    _width,
+    _window,
+    _zero_line,
+    save,
+    spans,
+    thin,
+)
 from .results import Run
-
-# Figures are built on Figure objects (no pyplot state) and only ever written to files.
-matplotlib.use("Agg")
 
 __all__ = [
     "COMPARED",
@@ -38,110 +49,6 @@ __all__ = [
     "spans",
     "thin",
 ]
-
-# Fixed salt: SVG element ids are then the same on every run (deterministic files).
-matplotlib.rcParams["svg.hashsalt"] = "fttpnn-pin"
-
-PALETTE: dict[str, str] = {
-    "fttpnn": "#1f77b4",
-    "pid": "#ff7f0e",
-    "robust": "#2ca02c",
-    "ctc": "#7f7f7f",
-    "desired": "#000000",
-    "funnel": "#d62728",
-}
-LABELS: dict[str, str] = {
-    "fttpnn": "FTTP-NN",
-    "pid": "PID",
-    "robust": "robust",
-    "ctc": "CTC (true model, reference)",
-    "desired": "desired $x_d$",
-    "funnel": r"preset bounds $\pm\eta\beta(t)$",
-}
-COMPARED = ("fttpnn", "pid", "robust")
-"""The controllers the paper compares; CTC is drawn thin where it reads well."""
-
-_MAX_POINTS = 4000
-Span = tuple[float, float]
-
-
-def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
-    """Write ``fig`` as PNG (or by suffix) with no version or date stamped in the file."""
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi, metadata={"Software": None} if out.suffix == ".png" else None)
-    return out
-
-
-def thin(t: np.ndarray, y: np.ndarray, points: int = _MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """Reduce a long series to about ``2 points`` samples keeping each bucket's min and max.
-
-    A stride would skip the millisecond torque spikes; the min/max envelope keeps them and
-    draws the same picture as the full series at figure resolution.
-    """
-    if t.size <= 2 * points or np.isnan(y).any():
-        step = max(1, t.size // (2 * points))
-        return t[::step], y[::step]
-    k = t.size // points
-    m = k * points
-    tb, yb = t[:m].reshape(points, k), y[:m].reshape(points, k)
-    lo, hi = yb.argmin(axis=1), yb.argmax(axis=1)
-    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
-    rows = np.arange(points)
-    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
-    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
-    return np.concatenate([tt, t[m:]]), np.concatenate([yy, y[m:]])
-
-
-def spans(run: Run) -> tuple[Span, Span]:
-    """(transient, steady) time windows [s]: [0, 1.2 T] and [T, end] (the last half of a run
-    shorter than T)."""
-    T, end = float(run.meta["scenario"]["funnel"]["T"]), float(run.t[-1])
-    steady = (T, end) if end > T else (0.5 * end, end)
-    return (0.0, min(1.2 * T, end)), steady
-
-
-def _window(t: np.ndarray, span: Span) -> np.ndarray:
-    return (t >= span[0]) & (t <= span[1])
-
-
-def _line(
-    ax: Axes,
-    t: np.ndarray,
-    y: np.ndarray,
-    key: str,
-    span: Span | None = None,
-    label: str | None = None,
-    **kw: Any,
-) -> None:
-    sel = slice(None) if span is None else _window(t, span)
-    tt, yy = thin(t[sel], y[sel])
-    thin_line = key == "ctc"
-    kw.setdefault("lw", 0.8 if thin_line else 1.3)
-    ax.plot(tt, yy, color=PALETTE.get(key, key), label=label or LABELS.get(key, key), **kw)
-
-
-def _funnel(
-    ax: Axes,
-    run: Run,
-    axis: int,
-    span: Span | None = None,
-    absolute: bool = False,
-    color: str | None = None,
-    label: str | None = None,
-) -> None:
-    """Draw the bounds (13) of ``run`` on ``axis``; ``absolute``: the bound on |e_i|."""
-    sel = slice(None) if span is None else _window(run.t, span)
-    t, lo, hi = run.t[sel], run.bound_lo[sel, axis], run.bound_hi[sel, axis]
-    color = color or PALETTE["funnel"]
-    label = LABELS["funnel"] if label is None else label
-    sides = (np.minimum(-lo, hi),) if absolute else (hi, lo)
-    for k, side in enumerate(sides):
-        ax.plot(*thin(t, side), color=color, ls="--", lw=1.0, label=label if k == 0 else None)
-
-
-def _present(runs: Mapping[str, Run], keys: tuple[str, ...] = COMPARED) -> list[str]:
-    return [k for k in keys if k in runs]
 
 
 def plot_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
@@ -159,13 +66,7 @@ def plot_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
         for key in keys:
             sel = slice(None) if span is None else _window(runs[key].t, span)
             x = runs[key].x[sel]
-            axes.plot(
-                x[:, 0],
-                x[:, 1],
-                color=PALETTE[key],
-                lw=0.8 if key == "ctc" else 1.3,
-                label=LABELS[key],
-            )
+            axes.plot(x[:, 0], x[:, 1], color=PALETTE[key], lw=_width(key), label=LABELS[key])
         axes.set(xlabel="$x_1$ [m]", ylabel="$x_2$ [m]", aspect="equal")
     ax.plot(*ref.x[0], "ko", ms=5, label="start $x(0)$")
     ax.set(title=f"tip path over {ref.t[-1]:.3g} s")
@@ -205,17 +106,15 @@ def plot_axis(runs: Mapping[str, Run], axis: int, title: str | None = None) -> F
     _funnel(ax_e, ref, axis, absolute=True)
     for ax, span in ((ax_t, transient), (ax_s, steady)):
         _funnel(ax, ref, axis, span)
-        ax.axhline(0.0, color="0.6", lw=0.6)
+        _zero_line(ax)
         ax.set(xlabel="t [s]", ylabel=f"$e_{i} = x_{{d{i}}} - x_{i}$ [m]")
     ax_x.set(xlabel="t [s]", ylabel=f"$x_{i}$ [m]", title=f"$x_{i}$: desired and tracked")
-    ax_e.set(
-        yscale="log",
-        xlabel="t [s]",
-        ylabel=f"$|e_{i}|$ [m] (log)",
-        title=f"$|e_{i}|$ over the whole run against the preset bound (above it = outside)",
+    _abs_error_axes(
+        ax_e,
+        i,
+        f"$|e_{i}|$ over the whole run against the preset bound (above it = outside)",
+        float(np.min(ref.bound_hi[:, axis])),
     )
-    # Three decades under the final bound: e_2(0) = 0 would stretch the axis to 1e-16.
-    ax_e.set_ylim(bottom=1e-3 * float(np.min(ref.bound_hi[:, axis])))
     ax_t.set(title=f"transient, t in [{transient[0]:g}, {transient[1]:.3g}] s")
     sel = _window(ref.t, steady)
     band = float(np.abs(ref.bound_hi[sel, axis]).max())
@@ -226,6 +125,12 @@ def plot_axis(runs: Mapping[str, Run], axis: int, title: str | None = None) -> F
     ax_e.legend(fontsize=8, ncols=4, loc="upper right")
     fig.suptitle(title or f"Figure {4 + axis}: trajectory and error in the $x_{i}$ direction")
     return fig
+
+
+def _true_vs_estimate(ax: Axes, t: np.ndarray, true: np.ndarray, est: np.ndarray) -> None:
+    """One element: Pinocchio's value in black, the network's in FTTP-NN's colour."""
+    ax.plot(t, true, color=PALETTE["desired"], lw=1.0, label="Pinocchio (ideal)")
+    ax.plot(t, est, color=PALETTE["fttpnn"], lw=1.0, label="network estimate")
 
 
 def plot_estimates(run: Run, title: str | None = None) -> Figure:
@@ -243,15 +148,13 @@ def plot_estimates(run: Run, title: str | None = None) -> Figure:
         for j in range(m * m):
             a, b = divmod(j, m)
             ax = fig.add_subplot(grid[row, j])
-            ax.plot(t, true[:, a, b], color=PALETTE["desired"], lw=1.0, label="Pinocchio (ideal)")
-            ax.plot(t, est[:, a, b], color=PALETTE["fttpnn"], lw=1.0, label="network estimate")
+            _true_vs_estimate(ax, t, true[:, a, b], est[:, a, b])
             ax.set(
                 title=f"${names[name]}[{a + 1},{b + 1}]$", xlabel="t [s]", ylabel=f"[{units[name]}]"
             )
     for a in range(m):
         ax = fig.add_subplot(grid[2, a])
-        ax.plot(t, run.gx_true[:, a], color=PALETTE["desired"], lw=1.0, label="Pinocchio (ideal)")
-        ax.plot(t, run.gx_hat[:, a], color=PALETTE["fttpnn"], lw=1.0, label="network estimate")
+        _true_vs_estimate(ax, t, run.gx_true[:, a], run.gx_hat[:, a])
         ax.set(title=f"$g_x[{a + 1}]$", xlabel="t [s]", ylabel="[N]")
     ax.legend(fontsize=8)
     ax = fig.add_subplot(grid[2, m:])
@@ -284,7 +187,7 @@ def plot_velocity(runs: Mapping[str, Run]) -> Figure:
     ref = next(iter(runs.values()))
     m = ref.dx.shape[1]
     _, steady = spans(ref)
-    start = (0.0, min(0.1, float(ref.t[-1])))
+    start = _start(ref)
     fig = Figure(figsize=(13, 3.6 * m), layout="constrained")
     axes = fig.subplots(m, 3, squeeze=False)
     amp = float(np.abs(ref.dxd).max())
@@ -320,7 +223,7 @@ def plot_torque(runs: Mapping[str, Run], title: str | None = None) -> Figure:
     steady tens of N m): the first 0.1 s and the whole run."""
     ref = next(iter(runs.values()))
     n = ref.tau.shape[1]
-    start = (0.0, min(0.1, float(ref.t[-1])))
+    start = _start(ref)
     fig = Figure(figsize=(12, 3.8 * n), layout="constrained")
     axes = fig.subplots(n, 2, squeeze=False)
     for j in range(n):
@@ -331,7 +234,7 @@ def plot_torque(runs: Mapping[str, Run], title: str | None = None) -> Figure:
             for key in _present(runs, (*COMPARED, "ctc")):
                 _line(ax, runs[key].t, runs[key].tau[:, j], key, span)
             ax.set_yscale("symlog", linthresh=10.0)
-            ax.axhline(0.0, color="0.6", lw=0.6)
+            _zero_line(ax)
             ax.set(
                 xlabel="t [s]",
                 ylabel=rf"$\tau_{j + 1}$ [N m] (symlog)",

@@ -12,7 +12,8 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from .plots import LABELS, PALETTE, plot_axis, plot_estimates, plot_path, plot_torque, save
+from .plots import plot_axis, plot_estimates, plot_path, plot_torque
+from .plots_style import LABELS, MAX_POINTS, PALETTE, save
 from .results import Run
 
 __all__ = ["plot_path_3d", "write_figures"]
@@ -28,7 +29,7 @@ def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
     rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", [0, 1, 2])]
     ax.plot(*ref.xd.T, color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"])
     for key, run in runs.items():
-        step = max(1, run.t.size // 4000)
+        step = max(1, run.t.size // MAX_POINTS)
         ax.plot(*run.x[::step].T, color=PALETTE.get(key, key), lw=1.1, label=LABELS.get(key, key))
     ax.plot(*ref.x[0], "ko", ms=4, label="start $x(0)$")
     ax.set(xlabel=f"{rows[0]} [m]", ylabel=f"{rows[1]} [m]", zlabel=f"{rows[2]} [m]")

@@ -1,8 +1,8 @@
 """Figures 9-11 of the paper's Section 4: errors against the preset bounds, the transformed
 error, and the FTTP-NN error under different preset boundaries eta and preset times T.
 
-Same conventions as :mod:`fttpnn_pin.plots` (whose palette, thinning and :func:`save` these
-figures share): functions take runs, return a Figure, never open a window.
+Same conventions as :mod:`fttpnn_pin.plots` (palette, thinning and :func:`save` come from
+:mod:`fttpnn_pin.plots_style`): functions take runs, return a Figure, never open a window.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from collections.abc import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
-from .plots import _funnel, _line, _present, spans
+from .plots_style import _abs_error_axes, _funnel, _line, _present, _zero_line, spans
 from .results import Run
 
 __all__ = ["SWEEP_COLOURS", "plot_errors", "plot_sweep"]
@@ -40,21 +40,32 @@ def plot_errors(runs: Mapping[str, Run]) -> Figure:
             _line(a_eps, run.t, run.eps[:, i], key)
         _funnel(a_lin, ref, i, transient)
         _funnel(a_log, ref, i, absolute=True)
-        a_lin.axhline(0.0, color="0.6", lw=0.6)
-        a_eps.axhline(0.0, color="0.6", lw=0.6)
-        a_lin.set(xlabel="t [s]", ylabel=f"$e_{i + 1}$ [m]",
-                  title=f"$e_{i + 1}$ and the preset bounds, t in [0, {transient[1]:.3g}] s")
-        a_log.set(yscale="log", xlabel="t [s]", ylabel=f"$|e_{i + 1}|$ [m] (log)",
-                  title=f"$|e_{i + 1}|$ vs. the bound $\\eta\\beta(t)$, whole run")
-        a_log.set_ylim(bottom=1e-3 * float(np.min(ref.bound_hi[:, i])))
+        _zero_line(a_lin)
+        _zero_line(a_eps)
+        a_lin.set(
+            xlabel="t [s]",
+            ylabel=f"$e_{i + 1}$ [m]",
+            title=f"$e_{i + 1}$ and the preset bounds, t in [0, {transient[1]:.3g}] s",
+        )
+        _abs_error_axes(
+            a_log,
+            i + 1,
+            f"$|e_{i + 1}|$ vs. the bound $\\eta\\beta(t)$, whole run",
+            float(np.min(ref.bound_hi[:, i])),
+        )
         # symlog: FTTP-NN's eps stays O(1) while a baseline's grows without bound at the edge.
         a_eps.set_yscale("symlog", linthresh=1.0)
-        a_eps.set(xlabel="t [s]", ylabel=rf"$\varepsilon_{i + 1}$ [-] (symlog)",
-                  title=rf"transformed error $\varepsilon_{i + 1} = \tan(\pi e / 2\eta\beta)$"
-                        " (gaps: e outside)")
+        a_eps.set(
+            xlabel="t [s]",
+            ylabel=rf"$\varepsilon_{i + 1}$ [-] (symlog)",
+            title=rf"transformed error $\varepsilon_{i + 1} = \tan(\pi e / 2\eta\beta)$"
+            " (gaps: e outside)",
+        )
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("Figure 9: tracking error of each controller against the preset bounds, "
-                 "and the transformed error")
+    fig.suptitle(
+        "Figure 9: tracking error of each controller against the preset bounds, "
+        "and the transformed error"
+    )
     return fig
 
 
@@ -85,13 +96,15 @@ def plot_sweep(runs: Mapping[float, Run], symbol: str, unit: str = "", note: str
             _line(a_log, run.t, np.abs(run.e[:, i]), colour, label=label)
             _funnel(a_lin, run, i, transient, color=colour, label="")
             _funnel(a_log, run, i, absolute=True, color=colour, label="")
-        a_lin.axhline(0.0, color="0.6", lw=0.6)
-        a_lin.set(xlabel="t [s]", ylabel=f"$e_{i + 1}$ [m]",
-                  title=f"$e_{i + 1}$, t in [0, {transient[1]:.3g}] s (dashed: its funnel)")
+        _zero_line(a_lin)
+        a_lin.set(
+            xlabel="t [s]",
+            ylabel=f"$e_{i + 1}$ [m]",
+            title=f"$e_{i + 1}$, t in [0, {transient[1]:.3g}] s (dashed: its funnel)",
+        )
         bottom = min(float(np.min(r.bound_hi[:, i])) for r in runs.values())
-        a_log.set(yscale="log", xlabel="t [s]", ylabel=f"$|e_{i + 1}|$ [m] (log)",
-                  title=f"$|e_{i + 1}|$ over the whole run (dashed: its bound)")
-        a_log.set_ylim(bottom=1e-3 * bottom)
+        log_title = f"$|e_{i + 1}|$ over the whole run (dashed: its bound)"
+        _abs_error_axes(a_log, i + 1, log_title, bottom)
     axes[0, 0].legend(fontsize=8)
     title = f"FTTP-NN tracking error for different preset ${symbol}$ (each with its own funnel)"
     fig.suptitle(title + (f"\n{note}" if note else ""))
