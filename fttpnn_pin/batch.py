@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from .claims import reduce_run
+from .claims_measure import reduce_run, status
 from .errors import FttpnnError, SimulationDiverged
 from .metrics import summarize
 from .scenario import Scenario
@@ -84,10 +84,12 @@ def _work(index: int, spec: RunSpec, scenario: Scenario, directory: str) -> dict
         )
     except SimulationDiverged as exc:
         summary = {
-            "run": _plain(spec), "controller": spec.controller,
+            "run": _plain(spec),
+            "controller": spec.controller,
             "control_period": scenario.timing.control_period,
             "plant_substeps": scenario.timing.plant_substeps,
-            "duration": scenario.timing.duration, "preset_time": scenario.funnel.T,
+            "duration": scenario.timing.duration,
+            "preset_time": scenario.funnel.T,
             "diverged": {"time": exc.time, "step": exc.step, "reason": exc.reason},
         }
         out.mkdir(parents=True, exist_ok=True)
@@ -97,8 +99,12 @@ def _work(index: int, spec: RunSpec, scenario: Scenario, directory: str) -> dict
         # Re-raised as a plain-message error: the package's typed errors do not unpickle.
         raise RunFailedError(f"run {spec.name}: {exc}") from None
     else:
-        summary = {**summarize(result), "extra": reduce_run(result), "diverged": None,
-                   "run": _plain(spec)}
+        summary = {
+            **summarize(result),
+            "extra": reduce_run(result),
+            "diverged": None,
+            "run": _plain(spec),
+        }
         result.save(out, summary)
     _SINK(("done", index, time.perf_counter() - started, summary))
     return summary
@@ -133,9 +139,7 @@ class Progress:
             self.active.pop(i, None)
             wall, s = event[2], event[3]
             self.walls[self.names[i]] = wall
-            div = s.get("diverged")
-            what = (f"diverged at t = {div['time']:.4g} s ({div['reason']})" if div
-                    else f"{s['duration']:.4g} s simulated")
+            what = status(s) if s.get("diverged") else f"{s['duration']:.4g} s simulated"
             self._print(f"{self._tag(i)}: {what} in {wall:.1f} s")
         if self.tty and self.active:
             running = sorted(self.active.items())
@@ -148,8 +152,13 @@ def _drain(queue: Any, sink: Callable[[Event], None]) -> None:
         sink(queue.get())
 
 
-def execute(specs: tuple[RunSpec, ...], scenarios: dict[str, Scenario], runs_dir: Path,
-            jobs: int, progress: Callable[[Event], None]) -> dict[str, dict[str, Any]]:
+def execute(
+    specs: tuple[RunSpec, ...],
+    scenarios: dict[str, Scenario],
+    runs_dir: Path,
+    jobs: int,
+    progress: Callable[[Event], None],
+) -> dict[str, dict[str, Any]]:
     """Run every spec (in a pool of ``jobs`` processes, or in-process for 1) and save it.
 
     Returns:

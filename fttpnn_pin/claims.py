@@ -18,125 +18,48 @@ Rules that the paper leaves to the reader, decided here once:
   whole run (accuracy, the same window for every member) are strictly monotone across the
   sweep members that ran through (at least 3) and spread by at least ``SWEEP_SPREAD``; a
   member that diverged makes it "partly" at best.
+
+The rows, verdict words and the numbers these rules read beyond the metrics (torque fall
+time and crest factor, velocity error after T, ...) are :mod:`fttpnn_pin.claims_measure`
+(which holds ``TORQUE_FACTOR``, next to the fall-time measurement that uses it); the sweep
+rule is :mod:`fttpnn_pin.claims_sweep`. Their public names are re-exported here.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any
 
-import numpy as np
-
+from .claims_measure import (
+    TORQUE_FACTOR,
+    VERDICTS,
+    Claim,
+    Summary,
+    _key,
+    _named_status,
+    _num,
+    _precheck,
+    _short,
+    _verdict,
+    reduce_run,
+    usable,
+)
+from .claims_sweep import SWEEP_SPREAD, sweep_claim
 from .metrics import BAND
-from .results import Run
 
-__all__ = ["ESTIMATE_TOL", "SWEEP_SPREAD", "TORQUE_FACTOR", "VERDICTS", "Claim", "evaluate_claims",
-           "reduce_run"]
+__all__ = [
+    "ESTIMATE_TOL",
+    "SWEEP_SPREAD",
+    "TORQUE_FACTOR",
+    "VERDICTS",
+    "Claim",
+    "evaluate_claims",
+    "reduce_run",
+]
 
-TORQUE_FACTOR = 10.0
-"""A torque within an order of magnitude of its steady RMS counts as steady [-]."""
 ESTIMATE_TOL = 0.10
 """Largest relative RMS estimate error after T that counts as consistent [-]."""
-SWEEP_SPREAD = 0.05
-"""Smallest relative spread (max/min - 1) of a metric that counts as adjusted [-]."""
-VERDICTS = ("holds", "partly", "does not hold", "not measured")
 
-Summary = Mapping[str, Any]
 _TRIO = ("fttpnn", "pid", "robust")
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One row of the claims table.
-
-    Attributes:
-        claim: the paper's words (paraphrased where long).
-        where: section or figure of the paper.
-        measured: what was measured, with numbers.
-        verdict: one of :data:`VERDICTS`.
-    """
-
-    claim: str
-    where: str
-    measured: str
-    verdict: str
-
-
-def reduce_run(run: Run) -> dict[str, Any]:
-    """Numbers from a run's arrays that the claims need beyond :func:`metrics.summarize`.
-
-    Returns:
-        ``torque_fall_time`` [s], ``torque_crest_after_T`` [-], ``torque_peak_time`` [s],
-        ``velocity_rms_error_after_T`` and ``velocity_max_error_after_T`` [m/s],
-        ``bound_at_first_violation`` [m], ``fraction_outside_after_T`` [-]; None where the
-        run does not reach T.
-    """
-    t, tau = run.t, np.abs(run.tau)
-    T = float(run.meta["scenario"]["funnel"]["T"])
-    after = t >= T
-    outside = np.any((run.e <= run.bound_lo) | (run.e >= run.bound_hi), axis=1)
-    first = int(np.argmax(outside)) if outside.any() else None
-    out: dict[str, Any] = dict.fromkeys(
-        ("torque_fall_time", "torque_crest_after_T", "velocity_rms_error_after_T",
-         "velocity_max_error_after_T", "fraction_outside_after_T"))
-    out["torque_peak_time"] = float(t[np.argmax(tau.max(axis=1))])
-    out["bound_at_first_violation"] = None if first is None else float(run.bound_hi[first].max())
-    if not after.any():
-        return out
-    steady = np.sqrt(np.mean(run.tau[after] ** 2, axis=0))
-    high = np.flatnonzero(np.any(tau[~after] > TORQUE_FACTOR * steady, axis=1))
-    # Last sample above the threshold before T; the next one starts the steady stretch.
-    out["torque_fall_time"] = float(t[0]) if high.size == 0 else float(t[high[-1] + 1])
-    out["torque_crest_after_T"] = float(np.max(tau[after].max(axis=0) / steady))
-    dv = run.dxd[after] - run.dx[after]
-    out["velocity_rms_error_after_T"] = float(np.sqrt(np.mean(np.sum(dv**2, axis=1))))
-    out["velocity_max_error_after_T"] = float(np.abs(dv).max())
-    out["fraction_outside_after_T"] = float(outside[after].mean())
-    return out
-
-
-def _ok(s: Summary | None) -> bool:
-    return s is not None and not s.get("diverged")
-
-
-def _verdict(flags: Sequence[bool]) -> str:
-    if not flags:
-        return "not measured"
-    return "holds" if all(flags) else "partly" if any(flags) else "does not hold"
-
-
-def _num(value: float | None, spec: str = ".3g") -> str:
-    return "never" if value is None or math.isinf(value) else f"{value:{spec}}"
-
-
-def _status(name: str, s: Summary | None) -> str:
-    if s is None:
-        return f"{name}: missing"
-    return f"{name}: diverged at t = {s['diverged']['time']:.4g} s"
-
-
-def _short(s: Summary) -> bool:
-    return not s["duration"] > s["preset_time"]
-
-
-def _key(s: Summary | None, key: str, section: str | None = None) -> float:
-    """A metric (in ``s[section]`` if given), with never / diverged / missing as +inf."""
-    if not _ok(s):
-        return math.inf
-    source = (s.get(section) or {}) if section else s
-    value = source.get(key)
-    return math.inf if value is None else float(value)
-
-
-def _precheck(words: str, where: str, s: Summary | None, name: str = "fttpnn") -> Claim | None:
-    """The row to return at once when the head run is missing, diverged or too short."""
-    if not _ok(s):
-        return Claim(words, where, _status(name, s), "does not hold")
-    if _short(s):
-        return Claim(words, where, "run shorter than T", "not measured")
-    return None
 
 
 def _settle_claim(runs: Mapping[str, Summary | None]) -> Claim:
@@ -146,8 +69,8 @@ def _settle_claim(runs: Mapping[str, Summary | None]) -> Claim:
         return early
     parts, ok = [], []
     for name, s in runs.items():
-        if not _ok(s):
-            parts.append(_status(name, s))
+        if not usable(s):
+            parts.append(_named_status(name, s))
             ok.append(False)
         elif _short(s):
             parts.append(f"{name}: run shorter than its T = {s['preset_time']:g} s")
@@ -172,18 +95,20 @@ def _inside_claim(runs: Mapping[str, Summary | None]) -> Claim:
     words = "FTTP-NN keeps the error inside the preset bounds at all times"
     where = "Sec. 3.1 (3), Sec. 4, Fig. 9"
     main = runs.get("fttpnn")
-    if not _ok(main):
-        return Claim(words, where, _status("fttpnn", main), "does not hold")
+    if not usable(main):
+        return Claim(words, where, _named_status("fttpnn", main), "does not hold")
     parts, held = [], []
     for name, s in runs.items():
-        if not _ok(s):
-            parts.append(_status(name, s))
+        if not usable(s):
+            parts.append(_named_status(name, s))
             held.append(False)
             continue
         held.append(s["funnel_violations"] == 0)
         first = s["first_violation_time"]
-        parts.append(f"{name}: {s['funnel_violations']} violations"
-                     + ("" if first is None else f" (first at {first:.4g} s)"))
+        parts.append(
+            f"{name}: {s['funnel_violations']} violations"
+            + ("" if first is None else f" (first at {first:.4g} s)")
+        )
     verdict = _verdict(held) if main["funnel_violations"] == 0 else "does not hold"
     return Claim(words, where, "; ".join(parts), verdict)
 
@@ -193,12 +118,17 @@ def _better_claim(runs: Mapping[str, Summary | None]) -> Claim:
     where = "Sec. 4 (Figs. 3-5), Sec. 5"
     if early := _precheck(words, where, runs.get("fttpnn")):
         return early
-    keys = (("settling_time", "settling [s]"), ("max_abs_error_after_T", "max |e| t >= T [m]"),
-            ("rms_error_after_T", "RMS e t >= T [m]"))
+    keys = (
+        ("settling_time", "settling [s]"),
+        ("max_abs_error_after_T", "max |e| t >= T [m]"),
+        ("rms_error_after_T", "RMS e t >= T [m]"),
+    )
     f = runs.get("fttpnn")
     wins = [_key(f, k) < _key(runs.get(r), k) for k, _ in keys for r in ("pid", "robust")]
-    parts = [f"{label}: " + ", ".join(f"{n} {_num(_key(runs.get(n), k))}" for n in _TRIO)
-             for k, label in keys]
+    parts = [
+        f"{label}: " + ", ".join(f"{n} {_num(_key(runs.get(n), k))}" for n in _TRIO)
+        for k, label in keys
+    ]
     return Claim(words, where, "; ".join(parts), _verdict(wins))
 
 
@@ -219,8 +149,8 @@ def _exceed_claim(runs: Mapping[str, Summary | None]) -> Claim:
     parts, hits = [], []
     for name in ("pid", "robust"):
         s = runs.get(name)
-        if not _ok(s):
-            parts.append(_status(name, s))
+        if not usable(s):
+            parts.append(_named_status(name, s))
             hits.append(False)
             continue
         first, extra = s["first_violation_time"], s.get("extra") or {}
@@ -231,9 +161,11 @@ def _exceed_claim(runs: Mapping[str, Summary | None]) -> Claim:
                 hits.pop()  # the initial phase was not seen to its end
             continue
         frac = extra.get("fraction_outside_after_T")
-        parts.append(f"{name}: first leaves at {first:.4g} s (bound "
-                     f"{_num(extra.get('bound_at_first_violation'))} m)"
-                     + ("" if frac is None else f", outside {100 * frac:.3g} % of t >= T"))
+        parts.append(
+            f"{name}: first leaves at {first:.4g} s (bound "
+            f"{_num(extra.get('bound_at_first_violation'))} m)"
+            + ("" if frac is None else f", outside {100 * frac:.3g} % of t >= T")
+        )
     return Claim(words, where, "; ".join(parts), _verdict(hits))
 
 
@@ -244,8 +176,10 @@ def _torque_claim(s: Summary | None) -> Claim:
         return early
     extra = s["extra"]
     fall, crest = extra["torque_fall_time"], extra["torque_crest_after_T"]
-    text = (f"peak {s['peak_torque']:.3g} N m at t = {extra['torque_peak_time']:.3g} s; within "
-            f"{TORQUE_FACTOR:g} x steady RMS from t = {fall:.3g} s; after T max/RMS = {crest:.3g}")
+    text = (
+        f"peak {s['peak_torque']:.3g} N m at t = {extra['torque_peak_time']:.3g} s; within "
+        f"{TORQUE_FACTOR:g} x steady RMS from t = {fall:.3g} s; after T max/RMS = {crest:.3g}"
+    )
     return Claim(words, where, text, _verdict([fall < s["preset_time"], crest <= TORQUE_FACTOR]))
 
 
@@ -259,45 +193,6 @@ def _estimate_claim(s: Summary | None) -> Claim:
         f"{k} {100 * v:.3g} %" for k, v in errs.items()
     )
     return Claim(words, where, text, _verdict([v < ESTIMATE_TOL for v in errs.values()]))
-
-
-def _trend(values: Sequence[float]) -> tuple[bool, float]:
-    """(strictly monotone, relative spread max/min - 1); a non-finite value breaks both."""
-    if len(values) < 2 or not all(math.isfinite(v) and v > 0 for v in values):
-        return False, math.nan
-    d = np.diff(values)
-    return bool(np.all(d > 0) or np.all(d < 0)), max(values) / min(values) - 1.0
-
-
-def _sweep_claim(symbol: str, where: str, sweep: Sequence[tuple[float, str]],
-                 runs: Mapping[str, Summary | None]) -> Claim:
-    """Trends over the members that ran through; a member that diverged caps it at partly."""
-    words = f"The preset {symbol} adjusts convergence speed and accuracy"
-    members = sorted(sweep)
-    failed = [f"{symbol} = {v:g}: {_status(n, runs.get(n)).split(': ', 1)[1]}"
-              for v, n in members if not _ok(runs.get(n))]
-    stable = [(v, runs[n]) for v, n in members if _ok(runs.get(n))]
-    if len(stable) < 3:
-        text = f"{len(stable)} of {len(members)} values of {symbol} ran through; need 3"
-        return Claim(words, where, "; ".join([text, *failed]), "not measured")
-    if any(_short(s) for _, s in stable):
-        return Claim(words, where, "runs shorter than T", "not measured")
-    parts, moved = [f"{symbol} = [{', '.join(f'{v:g}' for v, _ in stable)}]"], []
-    # Speed: settling time; accuracy: IAE, whose window (the whole run) is the same for every
-    # member. max |e| after T is listed too, but its window moves with T.
-    for key, label, judged in (("settling_time", "settling [s]", True), ("iae", "IAE [m s]", True),
-                               ("max_abs_error_after_T", "max |e| t >= T [m]", False)):
-        vals = [_key(s, key) for _, s in stable]
-        text = f"{label} [{', '.join(_num(v) for v in vals)}]"
-        if judged:
-            mono, spread = _trend(vals)
-            moved.append(mono and spread >= SWEEP_SPREAD)
-            text += f" ({'monotone' if mono else 'not monotone'}, spread {100 * spread:.3g} %)"
-        parts.append(text)
-    verdict = _verdict(moved)
-    if failed and verdict == "holds":
-        verdict = "partly"
-    return Claim(words, where, "; ".join(parts + failed), verdict)
 
 
 def evaluate_claims(
@@ -330,6 +225,6 @@ def evaluate_claims(
         _exceed_claim(summaries),
         _torque_claim(main),
         _estimate_claim(main),
-        _sweep_claim("boundary eta", "Sec. 4, Fig. 10", eta_sweep, summaries),
-        _sweep_claim("time T", "Sec. 4, Fig. 11; Sec. 1, contribution 2", T_sweep, summaries),
+        sweep_claim("boundary eta", "Sec. 4, Fig. 10", eta_sweep, summaries),
+        sweep_claim("time T", "Sec. 4, Fig. 11; Sec. 1, contribution 2", T_sweep, summaries),
     ]
