@@ -1,21 +1,31 @@
-"""Tables of the reproduction report, rendered as Markdown and HTML from run summaries.
+"""Tables of the reproduction report, built from run summaries (rendered as Markdown and HTML
+by :mod:`fttpnn_pin.report_render`, whose names are re-exported here).
 
 Every number in a table is formatted from a summary (``summary.json``) or a comparison of
 two runs, never typed in; cells use four significant digits (``{:.4g}``) so a reader, or a
-test, can parse them back. In Markdown a ``|`` inside a cell is written ``\\|``.
+test, can parse them back.
 """
 
 from __future__ import annotations
 
-import html
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import __version__
 from .claims import Claim
+from .claims_measure import Summary, status, usable
+from .metrics import BAND
+from .report_render import (
+    BEGIN,
+    END,
+    Table,
+    generated_block,
+    render,
+    splice_generated,
+    to_html,
+    to_markdown,
+)
 
 __all__ = [
     "BEGIN",
@@ -36,21 +46,6 @@ __all__ = [
     "to_html",
     "to_markdown",
 ]
-
-BEGIN = "<!-- BEGIN GENERATED -->"
-END = "<!-- END GENERATED -->"
-
-Summary = Mapping[str, Any]
-
-
-@dataclass(frozen=True)
-class Table:
-    """A titled table of already formatted cells."""
-
-    title: str
-    headers: tuple[str, ...]
-    rows: tuple[tuple[str, ...], ...]
-    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -89,16 +84,6 @@ def fmt(value: Any, never: str = "-") -> str:
     return f"{float(value):.4g}"
 
 
-def status(summary: Summary | None) -> str:
-    """``ok``, ``missing`` or ``diverged at t = ... s (reason)``."""
-    if summary is None:
-        return "missing"
-    div = summary.get("diverged")
-    if not div:
-        return "ok"
-    return f"diverged at t = {div['time']:.4g} s ({div['reason']})"
-
-
 def scalar_metrics(summary: Summary) -> dict[str, float | None]:
     """The summary's metrics as flat scalars (per-joint lists become ``..._j1``, ``..._j2``).
 
@@ -106,8 +91,14 @@ def scalar_metrics(summary: Summary) -> dict[str, float | None]:
     when the period is halved although the error does the same.
     """
     out: dict[str, float | None] = {}
-    for key in ("settling_time", "max_abs_error_after_T", "rms_error", "rms_error_after_T",
-                "iae", "peak_torque"):
+    for key in (
+        "settling_time",
+        "max_abs_error_after_T",
+        "rms_error",
+        "rms_error_after_T",
+        "iae",
+        "peak_torque",
+    ):
         out[key] = summary.get(key)
     out["time_outside"] = summary["funnel_violations"] * summary["control_period"]
     for key in ("peak_torque_per_joint", "rms_torque_per_joint"):
@@ -153,35 +144,45 @@ def metrics_table(entries: Sequence[tuple[str, str, Summary | None]]) -> Table:
     headers = ("run", "what", "status", *(h for _, h in _METRIC_COLUMNS), "first viol. [s]")
     rows = []
     for name, label, s in entries:
-        if s is None or s.get("diverged"):
+        if not usable(s):
             rows.append((name, label, status(s), *("-" for _ in _METRIC_COLUMNS), "-"))
             continue
         flat = {**scalar_metrics(s), "funnel_violations": s["funnel_violations"]}
-        cells = [fmt(flat.get(k), "never" if k == "settling_time" else "-")
-                 for k, _ in _METRIC_COLUMNS]
+        cells = [
+            fmt(flat.get(k), "never" if k == "settling_time" else "-") for k, _ in _METRIC_COLUMNS
+        ]
         rows.append((name, label, "ok", *cells, fmt(s.get("first_violation_time"))))
-    note = ("settle: first instant after which max_i |e_i| < 0.03 m for the rest of the run; "
-            "t>=T: from the preset time T on; violations: samples with e outside (13).")
+    note = (
+        f"settle: first instant after which max_i |e_i| < {BAND:g} m for the rest of the run; "
+        "t>=T: from the preset time T on; violations: samples with e outside (13)."
+    )
     return Table("Metrics of every run", headers, tuple(rows), note)
 
 
-def period_table(cases: Sequence[tuple[str, str, float, int, str]],
-                 summaries: Mapping[str, Summary | None]) -> Table:
+def period_table(
+    cases: Sequence[tuple[str, str, float, int, str]], summaries: Mapping[str, Summary | None]
+) -> Table:
     """Control-period study: rows (run, controller, Ts [s], substeps, reference run); every
     metric with its relative change against the reference in parentheses."""
-    keys = ("settling_time", "max_abs_error_after_T", "rms_error_after_T", "iae", "peak_torque",
-            "time_outside")
+    keys = (
+        "settling_time",
+        "max_abs_error_after_T",
+        "rms_error_after_T",
+        "iae",
+        "peak_torque",
+        "time_outside",
+    )
     labels = {**dict(_METRIC_COLUMNS), "time_outside": "time outside funnel [s]"}
     headers = ("run", "controller", "Ts [ms]", "substeps", "status", *(labels[k] for k in keys))
     rows = []
     for name, controller, ts, substeps, reference in cases:
         s, ref = summaries.get(name), summaries.get(reference)
         head = (name, controller, fmt(ts * 1e3), str(substeps), status(s))
-        if s is None or s.get("diverged"):
+        if not usable(s):
             rows.append((*head, *("-" for _ in keys)))
             continue
         flat = scalar_metrics(s)
-        change = compare_metrics(s, ref) if ref is not None and not ref.get("diverged") else {}
+        change = compare_metrics(s, ref) if usable(ref) else {}
         cells = []
         for k in keys:
             cell = fmt(flat[k], "never" if k == "settling_time" else "-")
@@ -200,24 +201,45 @@ def _percent(change: float) -> str:
 def convergence_table(comparisons: Sequence[Comparison]) -> Table:
     """Convergence checks: max |dq| and the largest relative metric change of each pair."""
     threshold = comparisons[0].dq_threshold if comparisons else 1e-6
-    headers = ("controller", "comparison", "max|dq| [rad]", f"first |dq| > {threshold:g} at [s]",
-               "largest metric change", "criterion", "verdict")
+    headers = (
+        "controller",
+        "comparison",
+        "max|dq| [rad]",
+        f"first |dq| > {threshold:g} at [s]",
+        "largest metric change",
+        "criterion",
+        "verdict",
+    )
     rows = []
     for c in comparisons:
         if c.max_dq is None or not c.changes:
-            rows.append((c.controller, c.what, "-", "-", "-", _criterion(c),
-                         "not measured (diverged)"))
+            rows.append(
+                (c.controller, c.what, "-", "-", "-", _criterion(c), "not measured (diverged)")
+            )
             continue
         worst = max(c.changes, key=lambda k: c.changes[k])
         verdict = "reported"
         if c.limits is not None:
             ok = c.max_dq < c.limits[0] and c.changes[worst] < c.limits[1]
             verdict = "converged" if ok else "NOT converged"
-        rows.append((c.controller, c.what, fmt(c.max_dq), fmt(c.exceeds_from, "never"),
-                     f"{_percent(c.changes[worst])} ({worst})", _criterion(c), verdict))
-    return Table("Convergence of the recorded trajectory", headers, tuple(rows),
-                 "max|dq|: largest joint-angle difference over the instants both runs share; "
-                 "metric change: the largest relative change of any metric of the summary.")
+        rows.append(
+            (
+                c.controller,
+                c.what,
+                fmt(c.max_dq),
+                fmt(c.exceeds_from, "never"),
+                f"{_percent(c.changes[worst])} ({worst})",
+                _criterion(c),
+                verdict,
+            )
+        )
+    return Table(
+        "Convergence of the recorded trajectory",
+        headers,
+        tuple(rows),
+        "max|dq|: largest joint-angle difference over the instants both runs share; "
+        "metric change: the largest relative change of any metric of the summary.",
+    )
 
 
 def _criterion(c: Comparison) -> str:
@@ -229,89 +251,9 @@ def _criterion(c: Comparison) -> str:
 def claims_table(claims: Sequence[Claim]) -> Table:
     """The claims table: claim, where in the paper, what was measured, verdict."""
     rows = tuple((c.claim, c.where, c.measured, c.verdict) for c in claims)
-    return Table("The paper's claims, as measured", ("claim", "paper", "measured", "verdict"), rows,
-                 "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/claims.py.")
-
-
-def _md_row(cells: Sequence[str]) -> str:
-    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
-
-
-def to_markdown(table: Table, level: int = 3) -> str:
-    """The table as a GitHub-flavoured Markdown section (``|`` in a cell as ``\\|``)."""
-    lines = [f"{'#' * level} {table.title}", ""]
-    lines.append(_md_row(table.headers))
-    lines.append("|" + "|".join("---" for _ in table.headers) + "|")
-    lines.extend(_md_row(row) for row in table.rows)
-    if table.note:
-        lines += ["", table.note]
-    return "\n".join(lines) + "\n"
-
-
-def to_html(table: Table, level: int = 3) -> str:
-    """The table as an HTML section."""
-    def cell(text: str, tag: str) -> str:
-        return f"<{tag}>{html.escape(text)}</{tag}>"
-    head = "".join(cell(h, "th") for h in table.headers)
-    body = "\n".join("<tr>" + "".join(cell(c, "td") for c in row) + "</tr>" for row in table.rows)
-    note = f"<p>{html.escape(table.note)}</p>" if table.note else ""
-    return (f"<h{level}>{html.escape(table.title)}</h{level}>\n<table>\n<tr>{head}</tr>\n"
-            f"{body}\n</table>\n{note}\n")
-
-
-def splice_generated(text: str, block: str) -> str:
-    """Replace what lies between :data:`BEGIN` and :data:`END` in ``text`` with ``block``.
-
-    Raises:
-        ValueError: the markers are missing or out of order.
-    """
-    pattern = re.compile(re.escape(BEGIN) + r".*?" + re.escape(END), re.DOTALL)
-    if not pattern.search(text):
-        raise ValueError(f"no '{BEGIN}' ... '{END}' block found")
-    return pattern.sub(lambda _: f"{BEGIN}\n{block.strip()}\n{END}", text, count=1)
-
-
-_STYLE = ("body{font-family:sans-serif;max-width:1400px;margin:auto}table{border-collapse:collapse}"
-          "td,th{border:1px solid #bbb;padding:2px 6px;font-size:13px;vertical-align:top}"
-          "img{max-width:100%}")
-
-
-def render(tables: Sequence[Table], figures: Sequence[tuple[str, str]],
-           info: Mapping[str, Any]) -> tuple[str, str]:
-    """The report as Markdown and as HTML.
-
-    Args:
-        tables: claims first, then the others, in order.
-        figures: (file name, caption) of each figure, relative to the report.
-        info: ``command``, ``jobs``, ``run_wall`` [s], ``walls`` (run -> wall time [s]),
-            ``replay`` (file name or None) and ``replay_note``.
-    """
-    intro = (f"Generated by `{info['command']}` (fttpnn-pin {__version__}, --jobs "
-             f"{info['jobs']}); the runs took {info['run_wall']:.1f} s of wall time. Every number "
-             "is computed from the runs saved under `runs/<name>/` (run.npz, summary.json).")
-    walls = ", ".join(f"{name} {wall:.1f} s" for name, wall in info["walls"].items())
-    replay, note = info.get("replay"), info["replay_note"]
-    md = ["# Reproduction of the paper's Section 4", "", intro, "", to_markdown(tables[0], 2),
-          "## Figures", ""]
-    md += [f"### {caption}\n\n![{caption}]({name})\n" for name, caption in figures]
-    md += [to_markdown(t, 2) for t in tables[1:]]
-    md += ["## Replay", "", f"[{replay}]({replay}) ({note})" if replay else note, "",
-           "## Wall time per run", "", walls, ""]
-    esc = html.escape
-    body = [f"<h1>Reproduction of the paper's Section 4</h1>\n<p>{esc(intro)}</p>",
-            to_html(tables[0], 2), "<h2>Figures</h2>"]
-    body += [f'<h3>{esc(c)}</h3>\n<img src="{esc(n)}" alt="{esc(c)}">' for n, c in figures]
-    body += [to_html(t, 2) for t in tables[1:]]
-    link = f'<a href="{esc(replay)}">{esc(replay)}</a> ({esc(note)})' if replay else esc(note)
-    body += [f"<h2>Replay</h2>\n<p>{link}</p>",
-             f"<h2>Wall time per run</h2>\n<p>{esc(walls)}</p>"]
-    page = ('<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>fttpnn-pin reproduction'
-            f"</title><style>{_STYLE}</style></head><body>\n" + "\n".join(body)
-            + "\n</body></html>\n")
-    return "\n".join(md), page
-
-
-def generated_block(tables: Sequence[Table], command: str) -> str:
-    """The Markdown that :func:`splice_generated` puts into docs/reproduction.md."""
-    head = f"Generated by `{command}` (fttpnn-pin {__version__}); do not edit by hand."
-    return "\n".join([head, "", *(to_markdown(t, 3) for t in tables)])
+    return Table(
+        "The paper's claims, as measured",
+        ("claim", "paper", "measured", "verdict"),
+        rows,
+        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/claims.py.",
+    )
