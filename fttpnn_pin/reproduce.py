@@ -1,13 +1,15 @@
 """``fttpnn-pin reproduce``: every simulation of the paper's Section 4, its figures and report.
 
-The runs are data (:func:`paper_plan`): the four controllers on the paper's scenario, the
-FTTP-NN sweeps over the preset boundary eta and the preset time T (Figures 10-11), and the
-control-period study (FTTP-NN and PID at half and double the period, and with twice the plant
-substeps). :func:`fttpnn_pin.batch.execute` runs them, in parallel with ``--jobs``, into
-``runs/<name>/``; the files do not depend on the number of workers. A run that diverges is a
-result (reported as "diverged at t = ... s (reason)"), not a crash. Then come the convergence
-comparisons, the claims (:mod:`fttpnn_pin.claims`), Figures 3-11 (:mod:`fttpnn_pin.plots`),
-the HTML replay of the FTTP-NN run, and ``report.md`` / ``report.html``.
+The runs are data (:func:`~fttpnn_pin.reproduce_plan.paper_plan`): the four controllers on
+the paper's scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T
+(Figures 10-11), and the control-period study (FTTP-NN and PID at half and double the period,
+and with twice the plant substeps). :func:`fttpnn_pin.batch.execute` runs them, in parallel
+with ``--jobs``, into ``runs/<name>/``; the files do not depend on the number of workers. A
+run that diverges is a result (reported as "diverged at t = ... s (reason)"), not a crash.
+Then come the convergence comparisons (:mod:`fttpnn_pin.reproduce_studies`), the claims
+(:mod:`fttpnn_pin.claims`), Figures 3-11 (:mod:`fttpnn_pin.plots`), the HTML replay of the
+FTTP-NN run, and ``report.md`` / ``report.html``. This module is the glue and the command
+line; the plan's and the studies' public names are re-exported here.
 """
 
 from __future__ import annotations
@@ -18,17 +20,16 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
-
-import numpy as np
 
 from .batch import Progress, RunSpec, execute
 from .claims import evaluate_claims
 from .errors import ConfigError, FttpnnError
-from .report import BEGIN, END, Comparison, compare_metrics
-from .scenario import Scenario, apply_overrides, paper_scenario
+from .report_render import BEGIN, END
+from .reproduce_plan import CONTROLLERS, ETA_VALUES, PERIODS, T_VALUES, Plan, paper_plan
+from .reproduce_studies import DQ_LIMIT, METRIC_LIMIT, comparisons, sweep_note
+from .scenario import apply_overrides, paper_scenario
 
 __all__ = [
     "DQ_LIMIT",
@@ -45,137 +46,44 @@ __all__ = [
     "run",
 ]
 
-ETA_VALUES = (0.75, 1.0, 1.5, 2.0)
-"""Preset boundaries eta [-] of Figure 10; (14) with beta0 = 1, |e(0)| = 0.5 needs eta > 0.5.
-Four values: the loop at 0.05 ms diverges for eta = 0.75, and three must remain."""
-T_VALUES = (0.5, 1.0, 2.0)
-"""Preset times T [s] of Figure 11."""
-PERIODS = (2.5e-5, 1e-4)
-"""Control periods [s] besides the default 0.05 ms: halved and doubled."""
-PERIOD_CONTROLLERS = ("fttpnn", "pid")
-DQ_LIMIT = 1e-6
-"""Plant integration counts as converged when twice the substeps move q by less [rad] ..."""
-METRIC_LIMIT = 0.01
-"""... and every metric by less than this relative change [-]."""
 
-_LABELS = {"fttpnn": "FTTP-NN", "pid": "PID", "robust": "robust", "ctc": "CTC (true model)"}
-
-
-@dataclass(frozen=True)
-class Plan:
-    """All runs of the reproduction and how the studies use them.
-
-    Attributes:
-        runs: every simulation, each once.
-        eta_sweep: (eta [-], run name), the default eta sharing the paper run.
-        T_sweep: (T [s], run name).
-        period_cases: (run name, controller, Ts [s], substeps, reference run name).
-    """
-
-    runs: tuple[RunSpec, ...]
-    eta_sweep: tuple[tuple[float, str], ...]
-    T_sweep: tuple[tuple[float, str], ...]
-    period_cases: tuple[tuple[str, str, float, int, str], ...]
-
-
-def paper_plan(base: Scenario) -> Plan:
-    """The runs of Section 4 (Figures 3-11) plus the control-period study, on ``base``."""
-    runs = [RunSpec(c, c, (), f"{_LABELS[c]}, paper scenario") for c in _LABELS]
-    eta_sweep, T_sweep = [], []
-    for eta in ETA_VALUES:
-        default = eta == base.funnel.eta_lo == base.funnel.eta_hi
-        name = "fttpnn" if default else f"fttpnn_eta{eta:g}"
-        if not default:
-            sets = (f"funnel.eta_lo={eta!r}", f"funnel.eta_hi={eta!r}")
-            runs.append(RunSpec(name, "fttpnn", sets, f"FTTP-NN, eta = {eta:g}"))
-        eta_sweep.append((eta, name))
-    for T in T_VALUES:
-        name = "fttpnn" if T == base.funnel.T else f"fttpnn_T{T:g}"
-        if name != "fttpnn":
-            runs.append(RunSpec(name, "fttpnn", (f"funnel.T={T!r}",), f"FTTP-NN, T = {T:g} s"))
-        T_sweep.append((T, name))
-    ts0, sub0 = base.timing.control_period, base.timing.plant_substeps
-    cases = []
-    for c in PERIOD_CONTROLLERS:
-        cases.append((c, c, ts0, sub0, c))
-        for ts in PERIODS:
-            name = f"{c}_Ts{ts * 1e3:g}ms"
-            runs.append(RunSpec(name, c, (f"timing.control_period={ts!r}",),
-                                f"{_LABELS[c]}, Ts = {ts * 1e3:g} ms"))
-            cases.append((name, c, ts, sub0, c))
-        name = f"{c}_substeps{2 * sub0}"
-        runs.append(RunSpec(name, c, (f"timing.plant_substeps={2 * sub0}",),
-                            f"{_LABELS[c]}, {2 * sub0} plant substeps"))
-        cases.append((name, c, ts0, 2 * sub0, c))
-    return Plan(tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases))
-
-
-def _dq(path_a: Path, ts_a: float, path_b: Path, ts_b: float) -> tuple[float, float | None]:
-    """(max |q_a - q_b| [rad], first instant it exceeds DQ_LIMIT [s] or None) over the instants
-    both runs share (one period is a multiple of the other)."""
-    fine_path, coarse_path = (path_a, path_b) if ts_a <= ts_b else (path_b, path_a)
-    ratio = round(max(ts_a, ts_b) / min(ts_a, ts_b))
-    with np.load(fine_path) as fine, np.load(coarse_path) as coarse:
-        q_fine, q_coarse, t = fine["q"][::ratio], coarse["q"], coarse["t"]
-    n = min(len(q_fine), len(q_coarse))
-    d = np.abs(q_fine[:n] - q_coarse[:n]).max(axis=1)
-    over = np.flatnonzero(d > DQ_LIMIT)
-    return float(d.max()), (float(t[over[0]]) if over.size else None)
-
-
-def _comparisons(
-    plan: Plan, summaries: dict[str, dict[str, Any]], runs_dir: Path
-) -> list[Comparison]:
-    out = []
-    for name, controller, ts, sub, reference in plan.period_cases:
-        if name == reference:
-            continue
-        ref = next(c for c in plan.period_cases if c[0] == reference)
-        same_ts = ts == ref[2]
-        what = (f"plant substeps {sub} vs {ref[3]} (Ts = {ts * 1e3:g} ms)" if same_ts
-                else f"Ts = {ts * 1e3:g} ms vs {ref[2] * 1e3:g} ms")
-        s, r = summaries[name], summaries[reference]
-        limits = (DQ_LIMIT, METRIC_LIMIT) if same_ts else None
-        if s.get("diverged") or r.get("diverged"):
-            out.append(Comparison(controller, what, name, reference, None, {}, limits, DQ_LIMIT))
-            continue
-        dq, exceeds = _dq(runs_dir / name / "run.npz", ts, runs_dir / reference / "run.npz", ref[2])
-        out.append(Comparison(controller, what, name, reference, dq, compare_metrics(s, r), limits,
-                              DQ_LIMIT, exceeds))
-    return out
-
-
-def _missing(sweep: tuple[tuple[float, str], ...], symbol: str,
-             summaries: dict[str, dict[str, Any]]) -> str:
-    """Which sweep members diverged (and so are not drawn)."""
-    gone = [f"{symbol} = {v:g} diverged at t = {summaries[n]['diverged']['time']:.3g} s"
-            for v, n in sweep if summaries[n]["diverged"]]
-    return "; ".join(gone) + " (not drawn)" if gone else ""
-
-
-def _figures(plan: Plan, loaded: dict[str, Any],
-             summaries: dict[str, dict[str, Any]]) -> list[tuple[str, str, Callable[[], Any]]]:
+def _figures(
+    plan: Plan, loaded: dict[str, Any], summaries: dict[str, dict[str, Any]]
+) -> list[tuple[str, str, Callable[[], Any]]]:
     """(file name, caption, maker) of every figure whose runs exist."""
     from . import plots, plots_studies
 
-    main = {c: loaded[c] for c in _LABELS if c in loaded}
+    main = {c: loaded[c] for c in CONTROLLERS if c in loaded}
     eta = {v: loaded[n] for v, n in plan.eta_sweep if n in loaded}
     T = {v: loaded[n] for v, n in plan.T_sweep if n in loaded}
     figures = [
         ("fig03_path.png", "Figure 3: end-effector path", lambda: plots.plot_path(main)),
         ("fig04_x1.png", "Figure 4: x1 trajectory and error", lambda: plots.plot_axis(main, 0)),
         ("fig05_x2.png", "Figure 5: x2 trajectory and error", lambda: plots.plot_axis(main, 1)),
-        ("fig06_estimates.png", "Figure 6: network estimates of Hx, Cx, gx",
-         lambda: plots.plot_estimates(main["fttpnn"])),
+        (
+            "fig06_estimates.png",
+            "Figure 6: network estimates of Hx, Cx, gx",
+            lambda: plots.plot_estimates(main["fttpnn"]),
+        ),
         ("fig07_velocity.png", "Figure 7: velocity tracking", lambda: plots.plot_velocity(main)),
         ("fig08_torque.png", "Figure 8: joint torques", lambda: plots.plot_torque(main)),
-        ("fig09_errors.png", "Figure 9: errors against the preset bounds, transformed error",
-         lambda: plots_studies.plot_errors(main)),
-        ("fig10_eta.png", "Figure 10: FTTP-NN error for different preset boundaries eta",
-         lambda: plots_studies.plot_sweep(eta, r"\eta", note=_missing(plan.eta_sweep, "eta",
-                                                                       summaries))),
-        ("fig11_T.png", "Figure 11: FTTP-NN error for different preset times T",
-         lambda: plots_studies.plot_sweep(T, "T", "s", _missing(plan.T_sweep, "T", summaries))),
+        (
+            "fig09_errors.png",
+            "Figure 9: errors against the preset bounds, transformed error",
+            lambda: plots_studies.plot_errors(main),
+        ),
+        (
+            "fig10_eta.png",
+            "Figure 10: FTTP-NN error for different preset boundaries eta",
+            lambda: plots_studies.plot_sweep(
+                eta, r"\eta", note=sweep_note(plan.eta_sweep, "eta", summaries)
+            ),
+        ),
+        (
+            "fig11_T.png",
+            "Figure 11: FTTP-NN error for different preset times T",
+            lambda: plots_studies.plot_sweep(T, "T", "s", sweep_note(plan.T_sweep, "T", summaries)),
+        ),
     ]
     if "fttpnn" not in main:
         return []
@@ -197,8 +105,14 @@ def _replay(recorded: Any, path: Path) -> tuple[str | None, str, bool]:
     return path.name, f"{size / 1e6:.2g} MB; open it in a browser, it plays offline", False
 
 
-def _write_figures(plan: Plan, loaded: dict[str, Any], summaries: dict[str, dict[str, Any]],
-                   out: Path, copy_to: Path | None) -> list[tuple[str, str]]:
+def _write_figures(
+    plan: Plan,
+    loaded: dict[str, Any],
+    summaries: dict[str, dict[str, Any]],
+    out: Path,
+    copy_to: Path | None,
+) -> list[tuple[str, str]]:
+    """Write every figure into ``out`` (and a copy into ``copy_to``): (file name, caption)."""
     from . import plots
 
     written = []
@@ -211,9 +125,15 @@ def _write_figures(plan: Plan, loaded: dict[str, Any], summaries: dict[str, dict
     return written
 
 
-def reproduce(out: Path, jobs: int, duration: float | None = None, *,
-              figures_dir: Path | None = None, docs: Path | None = None,
-              stream: TextIO | None = None) -> int:
+def reproduce(
+    out: Path,
+    jobs: int,
+    duration: float | None = None,
+    *,
+    figures_dir: Path | None = None,
+    docs: Path | None = None,
+    stream: TextIO | None = None,
+) -> int:
     """Run the whole reproduction into ``out``.
 
     Args:
@@ -242,9 +162,9 @@ def reproduce(out: Path, jobs: int, duration: float | None = None, *,
     summaries = execute(plan.runs, scenarios, runs_dir, jobs, progress)
     run_wall = time.perf_counter() - started
 
-    comparisons = _comparisons(plan, summaries, runs_dir)
+    compared = comparisons(plan, summaries, runs_dir)
     claims = evaluate_claims(summaries, plan.eta_sweep, plan.T_sweep)
-    needed = {*_LABELS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep))}
+    needed = {*CONTROLLERS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep))}
     loaded = {n: load_run(runs_dir / n) for n in sorted(needed) if not summaries[n]["diverged"]}
     figures = _write_figures(plan, loaded, summaries, out, figures_dir)
     print(f"figures: {len(figures)} written to {out}", file=stream, flush=True)
@@ -257,11 +177,17 @@ def reproduce(out: Path, jobs: int, duration: float | None = None, *,
         report.claims_table(claims),
         report.metrics_table([(s.name, s.label, summaries[s.name]) for s in plan.runs]),
         report.period_table(plan.period_cases, summaries),
-        report.convergence_table(comparisons),
+        report.convergence_table(compared),
     ]
     command = "fttpnn-pin reproduce" + ("" if duration is None else f" --duration {duration:g}")
-    info = {"command": command, "jobs": jobs, "run_wall": run_wall, "walls": progress.walls,
-            "replay": replay, "replay_note": note}
+    info = {
+        "command": command,
+        "jobs": jobs,
+        "run_wall": run_wall,
+        "walls": progress.walls,
+        "replay": replay,
+        "replay_note": note,
+    }
     md, page = report.render(tables, figures, info)
     (out / "report.md").write_text(md)
     (out / "report.html").write_text(page)
@@ -269,24 +195,37 @@ def reproduce(out: Path, jobs: int, duration: float | None = None, *,
         block = report.generated_block(tables, command)
         docs.write_text(report.splice_generated(docs.read_text(), block))
     n_div = sum(1 for s in summaries.values() if s["diverged"])
-    print(f"reproduce: {len(plan.runs)} runs ({n_div} diverged), {len(figures)} figures, "
-          f"report {out / 'report.md'}; total wall time {time.perf_counter() - started:.1f} s",
-          file=stream, flush=True)
+    print(
+        f"reproduce: {len(plan.runs)} runs ({n_div} diverged), {len(figures)} figures, "
+        f"report {out / 'report.md'}; total wall time {time.perf_counter() - started:.1f} s",
+        file=stream,
+        flush=True,
+    )
     return 1 if failed else 0
 
 
 def configure_parser(parser: argparse.ArgumentParser, command: str = "reproduce") -> None:
     """Add the arguments of ``reproduce``."""
-    parser.add_argument("--out", metavar="DIR", default="results",
-                        help="output folder (default: results)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="N",
-                        help="runs in parallel (default: the number of CPUs); "
-                             "the results do not depend on it")
-    parser.add_argument("--duration", type=float, metavar="S",
-                        help="simulated time of every run [s] (default: the paper's 10 s)")
+    parser.add_argument(
+        "--out", metavar="DIR", default="results", help="output folder (default: results)"
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="runs in parallel (default: the number of CPUs); the results do not depend on it",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="simulated time of every run [s] (default: the paper's 10 s)",
+    )
     parser.add_argument("--figures", metavar="DIR", help="also copy the figure PNGs into DIR")
-    parser.add_argument("--docs", metavar="FILE.md",
-                        help=f"rewrite the tables between {BEGIN} and {END} in FILE.md")
+    parser.add_argument(
+        "--docs", metavar="FILE.md", help=f"rewrite the tables between {BEGIN} and {END} in FILE.md"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
