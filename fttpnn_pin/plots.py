@@ -70,7 +70,6 @@ def plot_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
         axes.set(xlabel="$x_1$ [m]", ylabel="$x_2$ [m]", aspect="equal")
     ax.plot(*ref.x[0], "ko", ms=5, label="start $x(0)$")
     ax.set(title=f"tip path over {ref.t[-1]:.3g} s")
-    ax.legend(loc="upper left", fontsize=8)
     # Zoom on the last desired point, a few times the largest final error wide.
     centre = xd[-1]
     half = float(np.clip(2.0 * max(np.abs(runs[k].e[-1]).max() for k in keys), 0.005, 0.15))
@@ -80,7 +79,12 @@ def plot_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
         ylim=(centre[1] - half, centre[1] + half),
         title=f"zoom: path for t in [{steady[0]:.3g}, {steady[1]:.3g}] s near the final $x_d$",
     )
-    zoom.legend(loc="upper left", fontsize=8)
+    # One legend under both panels: inside either it covered part of the paths.
+    handles, labels = ax.get_legend_handles_labels()
+    marker, final = zoom.get_legend_handles_labels()
+    fig.legend(
+        handles + marker[-1:], labels + final[-1:], loc="outside lower center", ncols=4, fontsize=8
+    )
     ax.indicate_inset_zoom(zoom, edgecolor="0.4")
     fig.suptitle(title or "Figure 3: end-effector path, desired circle vs. each controller")
     return fig
@@ -109,6 +113,9 @@ def plot_axis(runs: Mapping[str, Run], axis: int, title: str | None = None) -> F
         _zero_line(ax)
         ax.set(xlabel="t [s]", ylabel=f"$e_{i} = x_{{d{i}}} - x_{i}$ [m]")
     ax_x.set(xlabel="t [s]", ylabel=f"$x_{i}$ [m]", title=f"$x_{i}$: desired and tracked")
+    # Room above the curves for the one-row legend, which otherwise sits on the peaks of x_i.
+    lo, hi = ax_x.get_ylim()
+    ax_x.set_ylim(lo, hi + 0.25 * (hi - lo))
     _abs_error_axes(
         ax_e,
         i,
