@@ -27,7 +27,7 @@ from .batch import Progress, RunSpec, execute
 from .claims import evaluate_claims
 from .errors import ConfigError, FttpnnError
 from .report_render import BEGIN, END
-from .reproduce_plan import CONTROLLERS, ETA_VALUES, PERIODS, T_VALUES, Plan, paper_plan
+from .reproduce_plan import CONTROLLERS, ETA_VALUES, PAYLOAD, PERIODS, T_VALUES, Plan, paper_plan
 from .reproduce_studies import DQ_LIMIT, METRIC_LIMIT, comparisons, sweep_note
 from .scenario import apply_overrides, paper_scenario
 
@@ -56,6 +56,8 @@ def _figures(
     main = {c: loaded[c] for c in CONTROLLERS if c in loaded}
     eta = {v: loaded[n] for v, n in plan.eta_sweep if n in loaded}
     T = {v: loaded[n] for v, n in plan.T_sweep if n in loaded}
+    payload = {c: loaded[n] for c, n in plan.payload_runs if n in loaded}
+    mass, when = PAYLOAD
     figures = [
         ("fig03_path.png", "Figure 3: end-effector path", lambda: plots.plot_path(main)),
         ("fig04_x1.png", "Figure 4: x1 trajectory and error", lambda: plots.plot_axis(main, 0)),
@@ -84,11 +86,22 @@ def _figures(
             "Figure 11: FTTP-NN error for different preset times T",
             lambda: plots_studies.plot_sweep(T, "T", "s", sweep_note(plan.T_sweep, "T", summaries)),
         ),
+        (
+            "fig12_payload.png",
+            f"Beyond the paper: a {mass:g} kg payload lands on the tip at t = {when:g} s",
+            lambda: plots.plot_axis(
+                payload,
+                1,
+                title=f"Beyond the paper: {mass:g} kg lands on the tip at t = {when:g} s "
+                "(no controller is told); $x_2$ and its error",
+            ),
+        ),
     ]
     if "fttpnn" not in main:
         return []
     skip = {"fig10_eta.png"} if not eta else set()
     skip |= {"fig11_T.png"} if not T else set()
+    skip |= {"fig12_payload.png"} if not payload else set()
     return [f for f in figures if f[0] not in skip]
 
 
@@ -164,7 +177,7 @@ def reproduce(
 
     compared = comparisons(plan, summaries, runs_dir)
     claims = evaluate_claims(summaries, plan.eta_sweep, plan.T_sweep)
-    needed = {*CONTROLLERS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep))}
+    needed = {*CONTROLLERS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs))}
     loaded = {n: load_run(runs_dir / n) for n in sorted(needed) if not summaries[n]["diverged"]}
     figures = _write_figures(plan, loaded, summaries, out, figures_dir)
     print(f"figures: {len(figures)} written to {out}", file=stream, flush=True)

@@ -2,8 +2,9 @@
 
 :func:`paper_plan` lists every simulation once: the four controllers on the paper's
 scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T (Figures
-10-11), and the control-period study (FTTP-NN and PID at half and double the period, and
-with twice the plant substeps); and says how the studies use them. Nothing here runs.
+10-11), the control-period study (FTTP-NN and PID at half and double the period, and
+with twice the plant substeps), and, beyond the paper, the four controllers with a payload
+landing on the tip; and says how the studies use them. Nothing here runs.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from .scenario import Scenario
 __all__ = [
     "CONTROLLERS",
     "ETA_VALUES",
+    "PAYLOAD",
     "PERIODS",
     "PERIOD_CONTROLLERS",
     "T_VALUES",
@@ -30,6 +32,9 @@ T_VALUES = (0.5, 1.0, 2.0)
 """Preset times T [s] of Figure 11."""
 PERIODS = (2.5e-5, 1e-4)
 """Control periods [s] besides the default 0.05 ms: halved and doubled."""
+PAYLOAD = (0.5, 4.0)
+"""(mass [kg], time [s]) of the robustness case: the paper's source example adds 0.5 kg at
+the tip at t = 4 s. Not in the paper's Section 4; reported beside it."""
 PERIOD_CONTROLLERS = ("fttpnn", "pid")
 """The controllers of the control-period study."""
 CONTROLLERS = {"fttpnn": "FTTP-NN", "pid": "PID", "robust": "robust", "ctc": "CTC (true model)"}
@@ -45,12 +50,14 @@ class Plan:
         eta_sweep: (eta [-], run name), the default eta sharing the paper run.
         T_sweep: (T [s], run name).
         period_cases: (run name, controller, Ts [s], substeps, reference run name).
+        payload_runs: (controller, run name) of the payload robustness case.
     """
 
     runs: tuple[RunSpec, ...]
     eta_sweep: tuple[tuple[float, str], ...]
     T_sweep: tuple[tuple[float, str], ...]
     period_cases: tuple[tuple[str, str, float, int, str], ...]
+    payload_runs: tuple[tuple[str, str], ...] = ()
 
 
 def paper_plan(base: Scenario) -> Plan:
@@ -90,4 +97,11 @@ def paper_plan(base: Scenario) -> Plan:
         sets = (f"timing.plant_substeps={2 * sub0}",)
         runs.append(RunSpec(name, c, sets, f"{label}, {2 * sub0} plant substeps"))
         cases.append((name, c, ts0, 2 * sub0, c))
-    return Plan(tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases))
+    mass, when = PAYLOAD
+    payload = []
+    for c, label in CONTROLLERS.items():
+        sets = (f"payload.mass={mass!r}", f"payload.time={when!r}")
+        text = f"{label}, {mass:g} kg payload at t = {when:g} s"
+        runs.append(RunSpec(f"{c}_payload", c, sets, text))
+        payload.append((c, f"{c}_payload"))
+    return Plan(tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases), tuple(payload))

@@ -31,7 +31,7 @@ from fttpnn_pin.scenario import apply_overrides, paper_scenario
 DURATION = "0.3"
 FIGURES = ("fig03_path.png", "fig04_x1.png", "fig05_x2.png", "fig06_estimates.png",
            "fig07_velocity.png", "fig08_torque.png", "fig09_errors.png", "fig10_eta.png",
-           "fig11_T.png")
+           "fig11_T.png", "fig12_payload.png")
 PLAN = rep.paper_plan(paper_scenario())
 
 
