@@ -25,13 +25,26 @@ TS = ((0.5, "T0.5"), (1.0, "fttpnn"), (2.0, "T2"))
 
 def _summary(**changes: Any) -> dict[str, Any]:
     base: dict[str, Any] = {
-        "controller": "fttpnn", "duration": 10.0, "preset_time": 1.0, "diverged": None,
-        "settling_time": 0.25, "max_abs_error_after_T": 1e-3, "rms_error_after_T": 5e-4,
-        "iae": 0.06, "funnel_violations": 0, "first_violation_time": None,
-        "peak_torque": 5e4, "estimate_errors_after_T": {"Hx": 0.05, "Cx": 0.08, "gx": 0.02},
-        "extra": {"velocity_rms_error_after_T": 0.01, "torque_fall_time": 0.3,
-                  "torque_crest_after_T": 3.0, "torque_peak_time": 0.004,
-                  "bound_at_first_violation": None, "fraction_outside_after_T": 0.0},
+        "controller": "fttpnn",
+        "duration": 10.0,
+        "preset_time": 1.0,
+        "diverged": None,
+        "settling_time": 0.25,
+        "max_abs_error_after_T": 1e-3,
+        "rms_error_after_T": 5e-4,
+        "iae": 0.06,
+        "funnel_violations": 0,
+        "first_violation_time": None,
+        "peak_torque": 5e4,
+        "estimate_errors_after_T": {"Hx": 0.05, "Cx": 0.08, "gx": 0.02},
+        "extra": {
+            "velocity_rms_error_after_T": 0.01,
+            "torque_fall_time": 0.3,
+            "torque_crest_after_T": 3.0,
+            "torque_peak_time": 0.004,
+            "bound_at_first_violation": None,
+            "fraction_outside_after_T": 0.0,
+        },
     }
     extra = changes.pop("extra", {})
     base.update(changes)
@@ -40,18 +53,30 @@ def _summary(**changes: Any) -> dict[str, Any]:
 
 
 def _baseline(name: str, first: float | None, **changes: Any) -> dict[str, Any]:
-    return _summary(controller=name, settling_time=1.3, max_abs_error_after_T=0.05,
-                    rms_error_after_T=0.01, first_violation_time=first,
-                    funnel_violations=0 if first is None else 100, estimate_errors_after_T=None,
-                    extra={"velocity_rms_error_after_T": 0.08, "bound_at_first_violation":
-                           None if first is None else 0.05, "fraction_outside_after_T": 0.1},
-                    **changes)
+    return _summary(
+        controller=name,
+        settling_time=1.3,
+        max_abs_error_after_T=0.05,
+        rms_error_after_T=0.01,
+        first_violation_time=first,
+        funnel_violations=0 if first is None else 100,
+        estimate_errors_after_T=None,
+        extra={
+            "velocity_rms_error_after_T": 0.08,
+            "bound_at_first_violation": None if first is None else 0.05,
+            "fraction_outside_after_T": 0.1,
+        },
+        **changes,
+    )
 
 
 def good() -> dict[str, dict[str, Any]]:
     """Every claim holds: the sweeps move settling time and IAE monotonically."""
-    runs = {"fttpnn": _summary(), "pid": _baseline("pid", 0.76),
-            "robust": _baseline("robust", 0.73)}
+    runs = {
+        "fttpnn": _summary(),
+        "pid": _baseline("pid", 0.76),
+        "robust": _baseline("robust", 0.73),
+    }
     runs["eta0.75"] = _summary(settling_time=0.2, iae=0.05)
     runs["eta1.5"] = _summary(settling_time=0.3, iae=0.07)
     runs["T0.5"] = _summary(preset_time=0.5, settling_time=0.15, iae=0.04)
@@ -63,11 +88,18 @@ def bad() -> dict[str, dict[str, Any]]:
     """Every claim fails."""
     runs = good()
     runs["fttpnn"] = _summary(
-        settling_time=None, max_abs_error_after_T=0.08, rms_error_after_T=0.05, iae=0.06,
-        funnel_violations=12, first_violation_time=0.5,
+        settling_time=None,
+        max_abs_error_after_T=0.08,
+        rms_error_after_T=0.05,
+        iae=0.06,
+        funnel_violations=12,
+        first_violation_time=0.5,
         estimate_errors_after_T={"Hx": 3.5, "Cx": 2.0, "gx": 0.4},
-        extra={"velocity_rms_error_after_T": 0.2, "torque_fall_time": 1.0,
-               "torque_crest_after_T": 40.0},
+        extra={
+            "velocity_rms_error_after_T": 0.2,
+            "torque_fall_time": 1.0,
+            "torque_crest_after_T": 40.0,
+        },
     )
     runs["pid"] = _baseline("pid", None)
     runs["robust"] = _baseline("robust", 2.5)
@@ -121,8 +153,11 @@ def test_mixed_results_are_partly() -> None:
 def test_a_diverged_sweep_member_caps_the_trend_at_partly() -> None:
     runs = good()
     runs["eta2"] = _summary(settling_time=0.35, iae=0.08)
-    runs["eta0.75"] = {"diverged": {"time": 0.0017, "step": 34, "reason": "|tau| too big"},
-                       "duration": 10.0, "preset_time": 1.0}
+    runs["eta0.75"] = {
+        "diverged": {"time": 0.0017, "step": 34, "reason": "|tau| too big"},
+        "duration": 10.0,
+        "preset_time": 1.0,
+    }
     sweep = (*ETA, (2.0, "eta2"))
     eta = evaluate_claims(runs, sweep, TS)[8]
     assert eta.verdict == "partly"
@@ -133,8 +168,11 @@ def test_a_diverged_sweep_member_caps_the_trend_at_partly() -> None:
 
 def test_a_diverged_paper_run_fails_what_depends_on_it() -> None:
     runs = good()
-    runs["fttpnn"] = {"diverged": {"time": 0.76, "step": 7600, "reason": "x"}, "duration": 10.0,
-                      "preset_time": 1.0}
+    runs["fttpnn"] = {
+        "diverged": {"time": 0.76, "step": 7600, "reason": "x"},
+        "duration": 10.0,
+        "preset_time": 1.0,
+    }
     verdicts = [c.verdict for c in evaluate_claims(runs, ETA, TS)]
     assert verdicts[:5] == ["does not hold"] * 5
     assert all(v in VERDICTS for v in verdicts)
@@ -162,13 +200,23 @@ def _synthetic_run(T: float = 1.0) -> Run:
     dxd = np.column_stack([np.cos(t), np.sin(t)])
     dx = dxd - 0.01
     arrays = {
-        "t": t, "q": np.zeros((n, 2)), "dq": np.zeros((n, 2)), "tau": tau, "x": np.zeros((n, 2)),
-        "dx": dx, "xd": np.zeros((n, 2)), "dxd": dxd, "e": e,
-        "bound_lo": -np.repeat(beta[:, None], 2, 1), "bound_hi": np.repeat(beta[:, None], 2, 1),
+        "t": t,
+        "q": np.zeros((n, 2)),
+        "dq": np.zeros((n, 2)),
+        "tau": tau,
+        "x": np.zeros((n, 2)),
+        "dx": dx,
+        "xd": np.zeros((n, 2)),
+        "dxd": dxd,
+        "e": e,
+        "bound_lo": -np.repeat(beta[:, None], 2, 1),
+        "bound_hi": np.repeat(beta[:, None], 2, 1),
         "eps": np.zeros((n, 2)),
     }
-    return Run(arrays=arrays, meta={"controller": "fttpnn", "control_period": 1e-3,
-                                    "scenario": {"funnel": {"T": T}}})
+    return Run(
+        arrays=arrays,
+        meta={"controller": "fttpnn", "control_period": 1e-3, "scenario": {"funnel": {"T": T}}},
+    )
 
 
 def test_reduce_run_measures_fall_time_crest_velocity_and_exit() -> None:

@@ -24,8 +24,10 @@ def runs() -> dict[str, Run]:
 @pytest.fixture(scope="module")
 def sweep() -> dict[float, Run]:
     base = paper_scenario()
-    return {T: simulate(apply_overrides(base, ["timing.duration=0.12", f"funnel.T={T}"]), "fttpnn")
-            for T in (0.5, 1.0, 2.0)}
+    return {
+        T: simulate(apply_overrides(base, ["timing.duration=0.12", f"funnel.T={T}"]), "fttpnn")
+        for T in (0.5, 1.0, 2.0)
+    }
 
 
 def _figures(runs: dict[str, Run], sweep: dict[float, Run]) -> dict[str, Figure]:

@@ -29,17 +29,27 @@ from fttpnn_pin.report import (
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
 
 DURATION = "0.3"
-FIGURES = ("fig03_path.png", "fig04_x1.png", "fig05_x2.png", "fig06_estimates.png",
-           "fig07_velocity.png", "fig08_torque.png", "fig09_errors.png", "fig10_eta.png",
-           "fig11_T.png", "fig12_payload.png")
+FIGURES = (
+    "fig03_path.png",
+    "fig04_x1.png",
+    "fig05_x2.png",
+    "fig06_estimates.png",
+    "fig07_velocity.png",
+    "fig08_torque.png",
+    "fig09_errors.png",
+    "fig10_eta.png",
+    "fig11_T.png",
+    "fig12_payload.png",
+)
 PLAN = rep.paper_plan(paper_scenario())
 
 
 def _reproduce(out: Path, jobs: int, *extra: str) -> tuple[int, str]:
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = main(["reproduce", "--out", str(out), "--duration", DURATION, "--jobs", str(jobs),
-                     *extra])
+        code = main(
+            ["reproduce", "--out", str(out), "--duration", DURATION, "--jobs", str(jobs), *extra]
+        )
     return code, err.getvalue()
 
 
@@ -62,16 +72,18 @@ def parallel(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _summaries(out: Path) -> dict[str, dict[str, Any]]:
-    return {s.name: json.loads((out / "runs" / s.name / "summary.json").read_text())
-            for s in PLAN.runs}
+    return {
+        s.name: json.loads((out / "runs" / s.name / "summary.json").read_text()) for s in PLAN.runs
+    }
 
 
 def _table(md: str, title: str) -> list[dict[str, str]]:
     """Rows of the Markdown table under heading ``title``, as header -> cell (unescaped)."""
     block = md.split(f"## {title}\n", 1)[1].lstrip("\n").split("\n\n", 1)[0]
     lines = [ln for ln in block.splitlines() if ln.startswith("|")]
-    split = [[c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln)[1:-1]]
-             for ln in lines]
+    split = [
+        [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", ln)[1:-1]] for ln in lines
+    ]
     head = split[0]
     return [dict(zip(head, row, strict=True)) for row in split[2:]]
 
@@ -104,8 +116,13 @@ def test_metrics_table_holds_the_summaries_numbers(serial: tuple[Path, str, Path
     summaries = _summaries(out)
     rows = {r["run"]: r for r in _table((out / "report.md").read_text(), "Metrics of every run")}
     assert set(rows) == set(summaries)
-    columns = {"settle [s]": "settling_time", "RMS e [m]": "rms_error", "IAE [m s]": "iae",
-               "peak tau [N m]": "peak_torque", "violations": "funnel_violations"}
+    columns = {
+        "settle [s]": "settling_time",
+        "RMS e [m]": "rms_error",
+        "IAE [m s]": "iae",
+        "peak tau [N m]": "peak_torque",
+        "violations": "funnel_violations",
+    }
     checked = 0
     for name, s in summaries.items():
         row = rows[name]
@@ -125,26 +142,30 @@ def test_metrics_table_holds_the_summaries_numbers(serial: tuple[Path, str, Path
 
 
 def test_convergence_table_holds_the_measured_q_difference(
-    serial: tuple[Path, str, Path, Path]
+    serial: tuple[Path, str, Path, Path],
 ) -> None:
     out = serial[0]
     rows = _table((out / "report.md").read_text(), "Convergence of the recorded trajectory")
     runs, summaries = out / "runs", _summaries(out)
     for controller in ("fttpnn", "pid"):
-        row = next(r for r in rows
-                   if r["controller"] == controller and "substeps" in r["comparison"])
-        with np.load(runs / controller / "run.npz") as a, \
-                np.load(runs / f"{controller}_substeps2" / "run.npz") as b:
+        row = next(
+            r for r in rows if r["controller"] == controller and "substeps" in r["comparison"]
+        )
+        with (
+            np.load(runs / controller / "run.npz") as a,
+            np.load(runs / f"{controller}_substeps2" / "run.npz") as b,
+        ):
             dq = float(np.abs(a["q"] - b["q"]).max())
         assert float(row["max|dq| [rad]"]) == pytest.approx(dq, rel=5e-4)
-        change = max(compare_metrics(summaries[f"{controller}_substeps2"],
-                                     summaries[controller]).values())
+        change = max(
+            compare_metrics(summaries[f"{controller}_substeps2"], summaries[controller]).values()
+        )
         ok = dq < rep.DQ_LIMIT and change < rep.METRIC_LIMIT
         assert row["verdict"] == ("converged" if ok else "NOT converged")
 
 
 def test_claims_table_is_the_claims_code_on_the_saved_summaries(
-    serial: tuple[Path, str, Path, Path]
+    serial: tuple[Path, str, Path, Path],
 ) -> None:
     out = serial[0]
     claims = evaluate_claims(_summaries(out), PLAN.eta_sweep, PLAN.T_sweep)
@@ -163,7 +184,7 @@ def test_docs_block_is_rewritten_between_the_markers(serial: tuple[Path, str, Pa
 
 
 def test_progress_lines_name_each_run_once_started_and_once_finished(
-    serial: tuple[Path, str, Path, Path]
+    serial: tuple[Path, str, Path, Path],
 ) -> None:
     err, n = serial[1], len(PLAN.runs)
     for i, spec in enumerate(PLAN.runs, 1):
@@ -177,8 +198,9 @@ def test_progress_lines_name_each_run_once_started_and_once_finished(
 def test_jobs_do_not_change_any_file(serial: tuple[Path, str, Path, Path], parallel: Path) -> None:
     out = serial[0]
     files = sorted(p.relative_to(out) for p in (out / "runs").rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(parallel) for p in (parallel / "runs").rglob("*")
-                           if p.is_file())
+    assert files == sorted(
+        p.relative_to(parallel) for p in (parallel / "runs").rglob("*") if p.is_file()
+    )
     assert len(files) >= 2 * len(PLAN.runs) - 2
     for rel in files:
         assert (out / rel).read_bytes() == (parallel / rel).read_bytes(), rel
@@ -193,8 +215,13 @@ def test_a_diverging_run_is_recorded_not_raised(tmp_path: Path) -> None:
     (tmp_path / "boom").mkdir()
     (tmp_path / "boom" / "run.npz").write_text("stale")
     err = io.StringIO()
-    out = execute((spec,), {"boom": apply_overrides(base, list(spec.overrides))}, tmp_path, 1,
-                  Progress(["boom"], err))
+    out = execute(
+        (spec,),
+        {"boom": apply_overrides(base, list(spec.overrides))},
+        tmp_path,
+        1,
+        Progress(["boom"], err),
+    )
     div = out["boom"]["diverged"]
     assert div["time"] == 0.0 and "guard.max_torque" in div["reason"]
     assert not (tmp_path / "boom" / "run.npz").exists()
@@ -204,9 +231,12 @@ def test_a_diverging_run_is_recorded_not_raised(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("args", "needle"),
-    [(["--jobs", "0"], "--jobs 0 must be >= 1"),
-     (["--duration", "-1"], "--duration -1.0 must be > 0"),
-     (["--out", "FILE"], "exists and is not a folder"), (["--docs", "FILE"], "--docs")],
+    [
+        (["--jobs", "0"], "--jobs 0 must be >= 1"),
+        (["--duration", "-1"], "--duration -1.0 must be > 0"),
+        (["--out", "FILE"], "exists and is not a folder"),
+        (["--docs", "FILE"], "--docs"),
+    ],
 )
 def test_bad_input_exits_2_with_one_line(
     args: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -223,12 +253,25 @@ def test_bad_input_exits_2_with_one_line(
 
 
 def test_compare_metrics_counts_time_outside_not_samples() -> None:
-    a = {"settling_time": None, "max_abs_error_after_T": 2e-3, "rms_error": 1.0,
-         "rms_error_after_T": 0.0, "iae": 0.5, "peak_torque": 10.0, "funnel_violations": 200,
-         "control_period": 5e-5, "peak_torque_per_joint": [10.0, 5.0],
-         "rms_torque_per_joint": [1.0, 2.0]}
-    b = {**a, "funnel_violations": 100, "control_period": 1e-4, "max_abs_error_after_T": 1e-3,
-         "rms_error_after_T": 1e-4}
+    a = {
+        "settling_time": None,
+        "max_abs_error_after_T": 2e-3,
+        "rms_error": 1.0,
+        "rms_error_after_T": 0.0,
+        "iae": 0.5,
+        "peak_torque": 10.0,
+        "funnel_violations": 200,
+        "control_period": 5e-5,
+        "peak_torque_per_joint": [10.0, 5.0],
+        "rms_torque_per_joint": [1.0, 2.0],
+    }
+    b = {
+        **a,
+        "funnel_violations": 100,
+        "control_period": 1e-4,
+        "max_abs_error_after_T": 1e-3,
+        "rms_error_after_T": 1e-4,
+    }
     change = compare_metrics(a, b)
     assert change["time_outside"] == 0.0  # 200 x 0.05 ms = 100 x 0.1 ms
     assert change["settling_time"] == 0.0  # never settled in both
