@@ -1,4 +1,5 @@
-"""Shared fixtures: the paper's URDF text and a writer for modified copies of it."""
+"""Shared fixtures: the paper's URDF text and a writer for modified copies of it; a
+synthetic run of the paper's arm and its HTML replay page (replay tests)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from fttpnn_pin import paper_urdf
+from fttpnn_pin import paper_urdf, replay
+from fttpnn_pin.results import Run
 
 
 @pytest.fixture(scope="session")
@@ -75,3 +77,19 @@ _SPATIAL_3R = """<?xml version="1.0"?>
 def spatial_3r_urdf(write_urdf) -> Path:
     """A 3-joint spatial arm (z, y, y axes): allowed by load_arm, not by validate."""
     return write_urdf(_SPATIAL_3R, "spatial_3r")
+
+
+@pytest.fixture(scope="module")
+def paper_run() -> Run:
+    """A 6 s synthetic run of the paper's arm (tests/replay_helpers.py)."""
+    from replay_helpers import synthetic_run
+
+    return synthetic_run(duration=6.0)
+
+
+@pytest.fixture(scope="module")
+def paper_page(tmp_path_factory: pytest.TempPathFactory, paper_run: Run) -> Path:
+    """The HTML replay page of :func:`paper_run`."""
+    page = tmp_path_factory.mktemp("html") / "replay.html"
+    replay.write_html_replay(paper_run, page)
+    return page

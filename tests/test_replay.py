@@ -19,18 +19,6 @@ from fttpnn_pin.results import Run
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@pytest.fixture(scope="module")
-def paper_run() -> Run:
-    return synthetic_run(duration=6.0)
-
-
-@pytest.fixture(scope="module")
-def paper_page(tmp_path_factory: pytest.TempPathFactory, paper_run: Run) -> Path:
-    page = tmp_path_factory.mktemp("html") / "replay.html"
-    replay.write_html_replay(paper_run, page)
-    return page
-
-
 # --- the plan and the exported scene -------------------------------------------------------
 
 

@@ -31,18 +31,6 @@ needs_chromium = pytest.mark.skipif(
 )
 
 
-@pytest.fixture(scope="module")
-def paper_run() -> Run:
-    return synthetic_run(duration=6.0)
-
-
-@pytest.fixture(scope="module")
-def paper_page(tmp_path_factory: pytest.TempPathFactory, paper_run: Run) -> Path:
-    page = tmp_path_factory.mktemp("html") / "replay.html"
-    replay.write_html_replay(paper_run, page)
-    return page
-
-
 # --- in a real browser ---------------------------------------------------------------------
 
 
