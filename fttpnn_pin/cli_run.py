@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -97,7 +98,9 @@ def format_table(summaries: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _progress(label: str):
+def _progress(label: str) -> Callable[[float], None]:
+    """A progress callback that redraws one line on a terminal (and prints nothing in a pipe)."""
+
     def report(fraction: float) -> None:
         if sys.stderr.isatty():
             print(

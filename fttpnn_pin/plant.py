@@ -27,7 +27,18 @@ def _stage(
 
 
 @njit(cache=True)
-def _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h):  # pragma: no cover
+def _combine(
+    q: np.ndarray,
+    dq: np.ndarray,
+    v2: np.ndarray,
+    v3: np.ndarray,
+    v4: np.ndarray,
+    a1: np.ndarray,
+    a2: np.ndarray,
+    a3: np.ndarray,
+    a4: np.ndarray,
+    h: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     h6 = h / 6.0
     return q + h6 * (dq + 2.0 * (v2 + v3) + v4), dq + h6 * (a1 + 2.0 * (a2 + a3) + a4)
 

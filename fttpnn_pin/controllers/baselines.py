@@ -43,7 +43,17 @@ class PidController(_NoEstimates):
         self._ref = reference
         self._integral = np.zeros(reference.xd.shape[1])
 
-    def torque(self, k, q, dq, x, dx, J, Jdot):
+    def torque(
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+    ) -> np.ndarray:
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.controllers.base.Controller`)."""
         ref, g = self._ref, self.gains
         e = ref.xd[k] - x
         de = ref.dxd[k] - dx
@@ -64,7 +74,17 @@ class RobustController(_NoEstimates):
         """Nothing to reset."""
         self._ref = reference
 
-    def torque(self, k, q, dq, x, dx, J, Jdot):
+    def torque(
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+    ) -> np.ndarray:
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.controllers.base.Controller`)."""
         ref, g = self._ref, self.gains
         r = (ref.dxd[k] - dx) + g.Lambda * (ref.xd[k] - x)
         return J.T @ (g.K * r + g.Es * np.sign(r))
@@ -85,7 +105,17 @@ class ComputedTorqueController(_NoEstimates):
         """Nothing to reset."""
         self._ref = reference
 
-    def torque(self, k, q, dq, x, dx, J, Jdot):
+    def torque(
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+    ) -> np.ndarray:
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.controllers.base.Controller`)."""
         ref, g = self._ref, self.gains
         ddx_cmd = ref.ddxd[k] + g.kd * (ref.dxd[k] - dx) + g.kp * (ref.xd[k] - x)
         ddq = np.linalg.solve(J, ddx_cmd - Jdot @ dq)
