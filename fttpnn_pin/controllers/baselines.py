@@ -20,7 +20,7 @@ from .base import Reference
 __all__ = ["ComputedTorqueController", "PidController", "RobustController"]
 
 
-class _NoEstimates:
+class _Baseline:
     def estimates(self) -> None:
         """Baselines have no model estimates."""
         return None
@@ -29,8 +29,12 @@ class _NoEstimates:
         """Baselines are not driven by a transformed error."""
         return None
 
+    def start(self, reference: Reference, q0: np.ndarray) -> None:
+        """Bind the reference (baselines without internal state need nothing else)."""
+        self._ref = reference
 
-class PidController(_NoEstimates):
+
+class PidController(_Baseline):
     """Workspace PID with a rectangle-rule integral, updated after each torque."""
 
     name = "pid"
@@ -39,8 +43,8 @@ class PidController(_NoEstimates):
         self.gains = gains
 
     def start(self, reference: Reference, q0: np.ndarray) -> None:
-        """Zero the integrator."""
-        self._ref = reference
+        """Bind the reference and zero the integrator."""
+        super().start(reference, q0)
         self._integral = np.zeros(reference.xd.shape[1])
 
     def torque(
@@ -62,17 +66,13 @@ class PidController(_NoEstimates):
         return J.T @ tau_x
 
 
-class RobustController(_NoEstimates):
+class RobustController(_Baseline):
     """K r + Es sgn(r), r = de + Lambda e, on the raw error."""
 
     name = "robust"
 
     def __init__(self, gains: RobustGains) -> None:
         self.gains = gains
-
-    def start(self, reference: Reference, q0: np.ndarray) -> None:
-        """Nothing to reset."""
-        self._ref = reference
 
     def torque(
         self,
@@ -90,7 +90,7 @@ class RobustController(_NoEstimates):
         return J.T @ (g.K * r + g.Es * np.sign(r))
 
 
-class ComputedTorqueController(_NoEstimates):
+class ComputedTorqueController(_Baseline):
     """Ideal computed torque on the plant's true model (Pinocchio's H, C, g, the URDF's damping)."""
 
     name = "ctc"
@@ -100,10 +100,6 @@ class ComputedTorqueController(_NoEstimates):
         self.arm = arm
         self._data = arm.new_data()
         self._damping = np.array(arm.model.damping, dtype=float)
-
-    def start(self, reference: Reference, q0: np.ndarray) -> None:
-        """Nothing to reset."""
-        self._ref = reference
 
     def torque(
         self,
