@@ -63,6 +63,8 @@ def rk4_step(
     """
     model = arm.model
     h2 = 0.5 * h
+    # Two copies of the same four stages on purpose: a shared closure for the stage torque
+    # costs 2.6 us of a 23.5 us control step (bench/run.py), for arms that have no damping.
     if damping is None:
         a1 = pin.aba(model, data, q, dq, tau)
         q2, v2 = _stage(q, dq, dq, a1, h2)
