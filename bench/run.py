@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from fttpnn_pin import apply_overrides, paper_scenario, simulate
-from fttpnn_pin.arm_config import arm_for
+from fttpnn_pin.scenario.resolve import arm_for
 
 
 def aba_floor(calls: int) -> float:

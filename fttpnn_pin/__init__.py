@@ -1,18 +1,31 @@
-"""fttpnn-pin: the FTTP-NN workspace controller of the paper, on Pinocchio forward dynamics."""
+"""fttpnn-pin: the FTTP-NN workspace controller of the paper, on Pinocchio forward dynamics.
+
+The layers, each a subpackage that imports only from the ones before it:
+:mod:`~fttpnn_pin.model` (the arm), :mod:`~fttpnn_pin.control` (funnel, networks,
+controllers), :mod:`~fttpnn_pin.scenario`, :mod:`~fttpnn_pin.sim` (the loop and its
+results), :mod:`~fttpnn_pin.validate`, :mod:`~fttpnn_pin.viz`, :mod:`~fttpnn_pin.study` and
+:mod:`~fttpnn_pin.cli`. The names most scripts need are re-exported here.
+"""
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
-
-from .arm import PAPER_GRAVITY, Arm, load_arm, paper_urdf, robot_data_dir
-from .controllers import (
+from ._version import __version__
+from .control import (
+    COMPARED,
     CONTROLLERS,
+    REGISTRY,
     ComputedTorqueController,
     Controller,
+    CtcGains,
     FttpnnController,
+    FttpnnGains,
+    Funnel,
+    FunnelParams,
     PidController,
+    PidGains,
     Reference,
     RobustController,
+    RobustGains,
 )
 from .errors import (
     ConfigError,
@@ -22,25 +35,28 @@ from .errors import (
     RunFileError,
     SimulationDiverged,
     UnreachableError,
+    ViewerError,
 )
-from .funnel import Funnel, FunnelParams
-from .gains import CtcGains, FttpnnGains, PidGains, RobustGains
-from .metrics import summarize
-from .results import Run, load_run
+from .model import PAPER_GRAVITY, Arm, load_arm, paper_urdf, robot_data_dir
 from .scenario import (
+    Circle,
     Scenario,
     apply_overrides,
+    arm_for,
     load_scenario,
     paper_scenario,
+    scale_scenario,
     scenario_from_dict,
     scenario_to_dict,
+    shipped_scenarios,
 )
-from .simulate import simulate
-from .trajectory import Circle
+from .sim import Run, RunSummary, load_run, simulate, summarize
 
 __all__ = [
+    "COMPARED",
     "CONTROLLERS",
     "PAPER_GRAVITY",
+    "REGISTRY",
     "Arm",
     "Circle",
     "ComputedTorqueController",
@@ -61,19 +77,24 @@ __all__ = [
     "RobustGains",
     "Run",
     "RunFileError",
+    "RunSummary",
     "Scenario",
     "SimulationDiverged",
     "UnreachableError",
+    "ViewerError",
     "__version__",
     "apply_overrides",
+    "arm_for",
     "load_arm",
     "load_run",
     "load_scenario",
     "paper_scenario",
     "paper_urdf",
     "robot_data_dir",
+    "scale_scenario",
     "scenario_from_dict",
     "scenario_to_dict",
+    "shipped_scenarios",
     "simulate",
     "summarize",
 ]

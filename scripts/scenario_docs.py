@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from fttpnn_pin import paper_scenario
-from fttpnn_pin.scenario import _SECTIONS
+from fttpnn_pin.scenario import SECTIONS
 
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
 BEGIN, END = "<!-- BEGIN GENERATED keys -->", "<!-- END GENERATED keys -->"
@@ -55,7 +55,7 @@ def generate() -> str:
     """The generated block, tables of every section."""
     paper = paper_scenario()
     parts = [BEGIN]
-    for section, cls in _SECTIONS.items():
+    for section, cls in SECTIONS.items():
         summary = (cls.__doc__ or "").strip().splitlines()[0]
         parts += ["", f"### `[{section}]` — {summary}", ""]
         parts += ["| key | paper scenario | meaning |", "|---|---|---|"]

@@ -159,7 +159,7 @@ def regenerate_docs_screenshot(out: Path | None = None, budget_ms: int = 4500) -
     sys.path.insert(0, str(Path(__file__).parent))
     from replay_helpers import synthetic_run
 
-    from fttpnn_pin.replay import write_html_replay
+    from fttpnn_pin.viz.replay.play import write_html_replay
 
     root = Path(__file__).resolve().parent.parent
     out = out or root / "docs" / "figures" / "replay_screenshot.png"

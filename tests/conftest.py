@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from fttpnn_pin import paper_urdf, replay
-from fttpnn_pin.results import Run
+from fttpnn_pin import paper_urdf
+from fttpnn_pin.sim.results import Run
+from fttpnn_pin.viz.replay import play as replay
 
 
 @pytest.fixture(scope="session")

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import umsgpack
 
-from fttpnn_pin.arm import PAPER_GRAVITY, Arm, load_arm, paper_urdf, robot_data_dir
-from fttpnn_pin.results import Run
+from fttpnn_pin.model import PAPER_GRAVITY, Arm, load_arm, paper_urdf, robot_data_dir
+from fttpnn_pin.sim.results import Run
 
 __all__ = [
     "PAPER_VISUALS",

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fttpnn_pin import ConfigError, UnreachableError, load_arm
-from fttpnn_pin import analytic as an
-from fttpnn_pin.analytic import PAPER_PARAMS, PaperParams
+from fttpnn_pin.model import analytic as an
+from fttpnn_pin.model.analytic import PAPER_PARAMS, PaperParams
 
 P = PAPER_PARAMS
 RNG_SEED = 20240607

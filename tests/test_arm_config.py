@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from fttpnn_pin import apply_overrides, load_scenario, simulate
-from fttpnn_pin.arm_config import arm_for, arm_from_meta
 from fttpnn_pin.errors import RunFileError
+from fttpnn_pin.scenario.resolve import arm_for, arm_from_meta
 
 
 def test_saved_run_reloads_the_same_arm() -> None:

@@ -9,11 +9,11 @@ import pinocchio as pin
 import pytest
 
 from fttpnn_pin import load_arm
-from fttpnn_pin.analytic import PAPER_PARAMS
 from fttpnn_pin.cli import main
-from fttpnn_pin.property_checks import KinematicsFiniteDifferences, WorkspaceProperties
-from fttpnn_pin.validate import format_report, validate_arm
-from fttpnn_pin.workspace import pinocchio_workspace_dynamics
+from fttpnn_pin.cli.validate import format_report, validate_arm
+from fttpnn_pin.model.analytic import PAPER_PARAMS
+from fttpnn_pin.model.workspace import pinocchio_workspace_dynamics
+from fttpnn_pin.validate.properties import KinematicsFiniteDifferences, WorkspaceProperties
 
 UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
 UR5_ARM = ["--urdf", UR5, "--tip-frame", "tool0",
@@ -100,8 +100,11 @@ def test_double_pendulum_text_lists_the_gaps_as_failures(capfd):
         (["--joints", "joint1,,joint2"], "distinct joint names"),
         (["--joints", "joint1,joint1"], "distinct joint names"),
         (["--joints", "joint1"], "has 1 joints"),
-        (["--tip-offset", "0,0"], "--tip-offset must be three finite numbers"),
-        (["--tip-offset", "0,nan,0"], "--tip-offset must be three finite numbers"),
+        (["--tip-offset", "0,0"], "--tip-offset (= arm.tip_offset) must be three finite numbers"),
+        (
+            ["--tip-offset", "0,nan,0"],
+            "--tip-offset (= arm.tip_offset) must be three finite numbers",
+        ),
     ],
     ids=["unknown", "empty", "twice", "one joint", "two numbers", "nan"],
 )

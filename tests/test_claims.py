@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from fttpnn_pin.claims import (
+from fttpnn_pin.sim.results import Run
+from fttpnn_pin.study import (
     ESTIMATE_TOL,
     TORQUE_FACTOR,
     VERDICTS,
@@ -17,7 +18,6 @@ from fttpnn_pin.claims import (
     evaluate_claims,
     reduce_run,
 )
-from fttpnn_pin.results import Run
 
 ETA = ((0.75, "eta0.75"), (1.0, "fttpnn"), (1.5, "eta1.5"))
 TS = ((0.5, "T0.5"), (1.0, "fttpnn"), (2.0, "T2"))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fttpnn_pin.cli import main
-from fttpnn_pin.results import load_run
+from fttpnn_pin.sim.results import load_run
 
 
 def test_simulate_writes_run_and_summary(tmp_path, capsys) -> None:

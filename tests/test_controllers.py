@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fttpnn_pin.arm import load_arm
-from fttpnn_pin.controllers import (
+from fttpnn_pin.control import (
     EPS_LIMIT,
     ComputedTorqueController,
     FttpnnController,
     PidController,
     RobustController,
 )
-from fttpnn_pin.funnel import Funnel
+from fttpnn_pin.control.funnel import Funnel
+from fttpnn_pin.model.arm import load_arm
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.simulate import make_reference
+from fttpnn_pin.sim.loop import make_reference
 
 
 @pytest.fixture(scope="module")

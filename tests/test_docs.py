@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from fttpnn_pin import apply_overrides, scenario_from_dict, simulate
-from fttpnn_pin.scenario import _SECTIONS
+from fttpnn_pin.scenario import SECTIONS
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -29,14 +29,17 @@ def test_scenario_reference_is_current() -> None:
 
 
 def test_every_scenario_key_is_documented() -> None:
-    for section, cls in _SECTIONS.items():
+    for section, cls in SECTIONS.items():
         described = scenario_docs.attributes(cls)
         for field in dataclasses.fields(cls):
             assert described.get(field.name), f"[{section}] {field.name} has no docstring entry"
 
 
 def test_the_example_scenario_runs(tmp_path: Path) -> None:
-    from fttpnn_pin.scenario import tomllib  # tomli on Python 3.10
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        import tomli as tomllib
 
     text = PAGE.read_text()
     example = re.search(r"```toml\n(.*?)```", text, re.S).group(1)

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fttpnn_pin.control.funnel import Funnel, FunnelParams
 from fttpnn_pin.errors import ConfigError, FunnelViolationError
-from fttpnn_pin.funnel import Funnel, FunnelParams
 
 PARAMS = st.builds(
     FunnelParams,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fttpnn_pin.arm import load_arm
 from fttpnn_pin.errors import ConfigError
-from fttpnn_pin.ik import solve_position
+from fttpnn_pin.model.arm import load_arm
+from fttpnn_pin.model.ik import solve_position
 
 
 def test_paper_initial_point_on_the_positive_elbow() -> None:

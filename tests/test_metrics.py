@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fttpnn_pin.metrics import settling_time, summarize
-from fttpnn_pin.results import REQUIRED_ARRAYS, Run
+from fttpnn_pin.sim.metrics import settling_time, summarize
+from fttpnn_pin.sim.results import REQUIRED_ARRAYS, Run
 
 
 def _run(e: np.ndarray, ts: float = 0.01, bound: float = 0.1) -> Run:

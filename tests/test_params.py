@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from fttpnn_pin import ModelError, load_arm
-from fttpnn_pin.analytic import PAPER_PARAMS
-from fttpnn_pin.params import analytic_form_gaps, derive_paper_params, planar_geometry
-from fttpnn_pin.validate import validate_arm
+from fttpnn_pin.cli.validate import validate_arm
+from fttpnn_pin.model.analytic import PAPER_PARAMS
+from fttpnn_pin.model.params import analytic_form_gaps, derive_paper_params, planar_geometry
 
 J1, J2, TIP = '<joint name="joint1"', '<joint name="joint2"', '<joint name="tip_joint"'
 L1, L2 = '<link name="link1"', '<link name="link2"'

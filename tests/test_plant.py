@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fttpnn_pin.arm import Arm, load_arm
-from fttpnn_pin.plant import Plant, rk4_step
+from fttpnn_pin.model.arm import Arm, load_arm
+from fttpnn_pin.sim.plant import Plant, rk4_step
 
 DOUBLE_PENDULUM = (
     "package://example-robot-data/robots/double_pendulum_description/urdf/double_pendulum.urdf"
@@ -73,7 +73,7 @@ def test_damping_is_applied_and_dissipates() -> None:
 
 
 def test_tip_mass_adds_m_jt_j_to_the_inertia() -> None:
-    from fttpnn_pin.plant import with_tip_mass
+    from fttpnn_pin.sim.plant import with_tip_mass
 
     arm = load_arm()
     heavy = with_tip_mass(arm, 0.5)

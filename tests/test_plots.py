@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from fttpnn_pin import plots, plots_studies
-from fttpnn_pin.results import Run
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.simulate import simulate
+from fttpnn_pin.sim.loop import simulate
+from fttpnn_pin.sim.results import Run
+from fttpnn_pin.viz import paper as plots
+from fttpnn_pin.viz import studies as plots_studies
+from fttpnn_pin.viz import style
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +50,7 @@ def test_every_figure_is_written_non_trivial_and_deterministic(
 ) -> None:
     first = _figures(runs, sweep)
     for name, fig in first.items():
-        path = plots.save(fig, tmp_path / f"{name}.png")
+        path = style.save(fig, tmp_path / f"{name}.png")
         assert path.stat().st_size > 20_000, name
         pixels = mpimg.imread(path)[..., :3]
         assert pixels.std() > 0.05, f"{name} is (nearly) one colour"
@@ -58,12 +60,12 @@ def test_every_figure_is_written_non_trivial_and_deterministic(
                 assert ax.get_xlabel() and ax.get_ylabel(), f"{name}: an axis lacks labels"
     again = _figures(runs, sweep)
     for name, fig in again.items():
-        path = plots.save(fig, tmp_path / f"{name}_again.png")
+        path = style.save(fig, tmp_path / f"{name}_again.png")
         assert path.read_bytes() == (tmp_path / f"{name}.png").read_bytes(), name
 
 
 def test_png_carries_no_software_stamp(runs: dict[str, Run], tmp_path: Path) -> None:
-    data = plots.save(plots.plot_torque(runs), tmp_path / "t.png").read_bytes()
+    data = style.save(plots.plot_torque(runs), tmp_path / "t.png").read_bytes()
     assert b"matplotlib" not in data.lower()
 
 
@@ -76,8 +78,8 @@ def test_each_controller_has_one_colour_everywhere(
             for line in ax.lines:
                 seen.setdefault(line.get_label(), set()).add(line.get_color())
     for key in ("fttpnn", "pid", "robust"):
-        assert seen[plots.LABELS[key]] == {plots.PALETTE[key]}, key
-    assert len({plots.PALETTE[k] for k in ("fttpnn", "pid", "robust", "ctc")}) == 4
+        assert seen[style.LABELS[key]] == {style.PALETTE[key]}, key
+    assert len({style.PALETTE[k] for k in ("fttpnn", "pid", "robust", "ctc")}) == 4
 
 
 def test_estimates_figure_has_a_panel_per_element(runs: dict[str, Run]) -> None:
@@ -104,15 +106,15 @@ def test_thin_keeps_extremes_and_order() -> None:
     t = np.linspace(0, 10, 200_001)
     y = rng.normal(size=t.size)
     y[12345] = 1e4  # a one-sample spike, like FTTP-NN's first-ms torque
-    tt, yy = plots.thin(t, y, points=1000)
+    tt, yy = style.thin(t, y, points=1000)
     assert tt.size <= 2 * 1000 + 1000
     assert yy.max() == y.max() and yy.min() == y.min()
     assert np.all(np.diff(tt) >= 0)
-    short_t, short_y = plots.thin(t[:100], y[:100])
+    short_t, short_y = style.thin(t[:100], y[:100])
     assert np.array_equal(short_t, t[:100]) and np.array_equal(short_y, y[:100])
 
 
 def test_spans_fall_back_to_the_last_half_of_a_short_run(runs: dict[str, Run]) -> None:
-    transient, steady = plots.spans(runs["fttpnn"])
+    transient, steady = style.spans(runs["fttpnn"])
     end = float(runs["fttpnn"].t[-1])
     assert transient == (0.0, end) and steady == (0.5 * end, end)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fttpnn_pin.rbf import adapt, basis, estimates, new_weights, node_centres
+from fttpnn_pin.control.rbf import adapt, basis, estimates, new_weights, node_centres
 
 
 def test_paper_centres() -> None:

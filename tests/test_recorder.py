@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from fttpnn_pin.controllers import Reference
-from fttpnn_pin.funnel import Funnel, FunnelParams
-from fttpnn_pin.recorder import Recorder
-from fttpnn_pin.results import REQUIRED_ARRAYS
+from fttpnn_pin.control import Reference
+from fttpnn_pin.control.funnel import Funnel, FunnelParams
+from fttpnn_pin.sim.recorder import Recorder
+from fttpnn_pin.sim.results import REQUIRED_ARRAYS
 
 
 class _Baseline:

@@ -11,10 +11,11 @@ import pytest
 from browser import arm_mask, assert_drawn
 from replay_helpers import PAPER_VISUALS, double_pendulum_urdf, scene_commands, synthetic_run
 
-from fttpnn_pin import replay, replay_plan
 from fttpnn_pin.cli import main
 from fttpnn_pin.errors import ConfigError
-from fttpnn_pin.results import Run
+from fttpnn_pin.sim.results import Run
+from fttpnn_pin.viz.replay import plan as replay_plan
+from fttpnn_pin.viz.replay import play as replay
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -183,7 +184,7 @@ def test_docs_screenshot_shows_the_arm() -> None:
 
 
 def test_a_short_simulated_run_replays(tmp_path: Path) -> None:
-    simulate = pytest.importorskip("fttpnn_pin.simulate")
+    simulate = pytest.importorskip("fttpnn_pin.sim.loop")
     scenario = pytest.importorskip("fttpnn_pin.scenario")
     paper = scenario.apply_overrides(scenario.paper_scenario(), ["timing.duration=0.5"])
     run_file = simulate.simulate(paper, "fttpnn").save(tmp_path / "run")

@@ -19,8 +19,10 @@ from browser import (
 )
 from replay_helpers import double_pendulum_urdf, synthetic_run
 
-from fttpnn_pin import replay, replay_plan, scene
-from fttpnn_pin.results import Run
+from fttpnn_pin.sim.results import Run
+from fttpnn_pin.viz.replay import plan as replay_plan
+from fttpnn_pin.viz.replay import play as replay
+from fttpnn_pin.viz.replay import scene
 
 browser = pytest.mark.browser
 # CI sets FTTPNN_REQUIRE_BROWSER=1 (and installs chromium): there a missing browser fails

@@ -19,8 +19,9 @@ from meshcat.commands import Delete, SetObject, SetTransform
 from meshcat.path import Path as MeshcatPath
 from replay_helpers import PAPER_VISUALS, scene_commands, synthetic_run
 
-from fttpnn_pin import replay, scene
-from fttpnn_pin.meshcat_server import start_server, stop_server
+from fttpnn_pin.viz.replay import play as replay
+from fttpnn_pin.viz.replay import scene
+from fttpnn_pin.viz.replay.server import start_server, stop_server
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, what: str) -> None:
@@ -49,7 +50,7 @@ def servers_of(parent_pid: int) -> list[int]:
             argv = (proc / "cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        ours = b"fttpnn_pin.meshcat_server" in argv and str(parent_pid).encode() in argv
+        ours = b"fttpnn_pin.viz.replay.server" in argv and str(parent_pid).encode() in argv
         if ours and not process_gone(int(proc.name)):
             found.append(int(proc.name))
     return found
@@ -115,7 +116,7 @@ def test_server_dies_with_its_parent(tmp_path: Path) -> None:
         [
             sys.executable,
             "-c",
-            "import time\nfrom fttpnn_pin.meshcat_server import start_server\n"
+            "import time\nfrom fttpnn_pin.viz.replay.server import start_server\n"
             "print(start_server().process.pid, flush=True)\ntime.sleep(120)",
         ],
         stdout=subprocess.PIPE,

@@ -13,20 +13,20 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from fttpnn_pin import reproduce as rep
-from fttpnn_pin.batch import Progress, RunSpec, execute
-from fttpnn_pin.claims import evaluate_claims
+from fttpnn_pin import study as rep
 from fttpnn_pin.cli import main
-from fttpnn_pin.report import (
+from fttpnn_pin.scenario import apply_overrides, paper_scenario
+from fttpnn_pin.study import (
     BEGIN,
     END,
     Table,
     compare_metrics,
+    evaluate_claims,
     splice_generated,
     to_html,
     to_markdown,
 )
-from fttpnn_pin.scenario import apply_overrides, paper_scenario
+from fttpnn_pin.study.execute import Progress, RunSpec, execute
 
 DURATION = "0.3"
 FIGURES = (
@@ -105,7 +105,7 @@ def test_every_run_and_figure_is_written(serial: tuple[Path, str, Path, Path]) -
 
 
 def test_replay_page_is_written_next_to_the_figures(serial: tuple[Path, str, Path, Path]) -> None:
-    pytest.importorskip("fttpnn_pin.replay")
+    pytest.importorskip("fttpnn_pin.viz.replay.play")
     out = serial[0]
     assert (out / "replay_fttpnn.html").stat().st_size > 100_000
     assert "[replay_fttpnn.html](replay_fttpnn.html)" in (out / "report.md").read_text()

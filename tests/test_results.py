@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fttpnn_pin.errors import RunFileError
-from fttpnn_pin.results import REQUIRED_ARRAYS, Run, load_run
+from fttpnn_pin.sim.results import REQUIRED_ARRAYS, Run, load_run
 
 
 def _run() -> Run:
@@ -59,7 +59,7 @@ def test_bad_files(tmp_path) -> None:
 
 
 def test_failed_write_leaves_nothing(tmp_path, monkeypatch) -> None:
-    import fttpnn_pin.results as results
+    import fttpnn_pin.sim.results as results
 
     def boom(handle, payload):
         handle.write(b"partial")

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 from fttpnn_pin import load_scenario, paper_scenario
-from fttpnn_pin.arm_config import arm_for
 from fttpnn_pin.errors import ConfigError
-from fttpnn_pin.scaling import scale_scenario, workspace_inertia_scale
+from fttpnn_pin.scenario.resolve import arm_for
+from fttpnn_pin.scenario.scaling import scale_scenario, workspace_inertia_scale
 
 
 def _shipped(name: str):
-    return load_scenario(str(resources.files("fttpnn_pin") / "scenarios" / f"{name}.toml"))
+    return load_scenario(str(resources.files("fttpnn_pin.scenario") / "scenarios" / f"{name}.toml"))
 
 
 def test_unit_scale_is_identity() -> None:
@@ -65,7 +65,7 @@ def test_inertia_scale_is_near_the_mass_ratio_used() -> None:
     q_paper = np.array([0.0, np.pi / 2])
     assert workspace_inertia_scale(paper, q_paper, paper, q_paper) == pytest.approx(1.0)
     ur5 = _shipped("ur5_3dof")
-    from fttpnn_pin.ik import solve_position
+    from fttpnn_pin.model.ik import solve_position
 
     arm = arm_for(ur5)
     q = solve_position(arm, np.array(ur5.initial.x0), np.array(ur5.initial.q_guess))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from fttpnn_pin.errors import ConfigError
-from fttpnn_pin.scenario_parts import ArmConfig, Evaluation, Guard, InitialState, Timing
+from fttpnn_pin.scenario.parts import ArmConfig, Evaluation, Guard, InitialState, Timing
 
 
 def test_timing_steps() -> None:

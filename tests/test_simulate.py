@@ -7,10 +7,10 @@ import pinocchio as pin
 import pytest
 
 from fttpnn_pin.errors import ConfigError, FunnelViolationError, SimulationDiverged
-from fttpnn_pin.metrics import summarize
-from fttpnn_pin.results import load_run
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.simulate import simulate
+from fttpnn_pin.sim.loop import simulate
+from fttpnn_pin.sim.metrics import summarize
+from fttpnn_pin.sim.results import load_run
 
 
 @pytest.fixture(scope="module")
@@ -131,15 +131,15 @@ def test_ctc_tracks_with_the_true_model() -> None:
 
 
 def test_payload_lands_on_the_plant_only() -> None:
-    from fttpnn_pin.arm_config import arm_for
-    from fttpnn_pin.plant import with_tip_mass
+    from fttpnn_pin.scenario.resolve import arm_for
+    from fttpnn_pin.sim.plant import with_tip_mass
 
     scenario = apply_overrides(
         paper_scenario(), ["timing.duration=0.4", "payload.mass=0.5", "payload.time=0.2"]
     )
     run = simulate(scenario, "fttpnn")
     assert run.meta["plant_payload"] == {"mass": 0.5, "time": pytest.approx(0.2)}
-    from fttpnn_pin.workspace import pinocchio_workspace_dynamics
+    from fttpnn_pin.model.workspace import pinocchio_workspace_dynamics
 
     nominal = arm_for(scenario)
     rows = np.searchsorted(run.t, run.t_model)

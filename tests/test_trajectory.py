@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fttpnn_pin.errors import ConfigError
-from fttpnn_pin.trajectory import Circle
+from fttpnn_pin.scenario.trajectory import Circle
 
 
 def test_paper_circle() -> None:

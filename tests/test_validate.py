@@ -13,9 +13,9 @@ import pinocchio as pin
 import pytest
 
 from fttpnn_pin import ConfigError, ModelError, load_arm
-from fttpnn_pin.analytic import PAPER_PARAMS
 from fttpnn_pin.cli import main
-from fttpnn_pin.validate import format_report, validate_arm
+from fttpnn_pin.cli.validate import format_report, validate_arm
+from fttpnn_pin.model.analytic import PAPER_PARAMS
 
 J1, J2, L2 = '<joint name="joint1"', '<joint name="joint2"', '<link name="link2"'
 MASS = (L2, '<mass value="1.74"/>', '<mass value="1.80"/>')

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from fttpnn_pin import analytic as an
 from fttpnn_pin import load_arm
-from fttpnn_pin.analytic import PAPER_PARAMS as P
-from fttpnn_pin.workspace import (
+from fttpnn_pin.model import analytic as an
+from fttpnn_pin.model.analytic import PAPER_PARAMS as P
+from fttpnn_pin.model.workspace import (
     analytic_workspace_dynamics,
     joint_torque,
     pinocchio_workspace_dynamics,

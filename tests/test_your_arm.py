@@ -8,8 +8,8 @@ import pinocchio as pin
 import pytest
 
 from fttpnn_pin import apply_overrides, load_arm, load_scenario, simulate, summarize
-from fttpnn_pin.arm_config import arm_for, arm_from_meta
 from fttpnn_pin.errors import ModelError
+from fttpnn_pin.scenario.resolve import arm_for, arm_from_meta
 
 DOUBLE_PENDULUM = (
     "package://example-robot-data/robots/double_pendulum_description/urdf/double_pendulum.urdf"

@@ -1,0 +1,81 @@
+"""The ``fttpnn-pin`` command line: parses arguments and calls the library, nothing more.
+
+Each subcommand lives in its own module, which provides ``configure_parser(parser)`` and
+``run(args) -> int``. Exit codes: 0 success, 1 a check failed (e.g. ``validate`` found a
+mismatch), 2 bad input, with one line on stderr and no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+
+from .._version import __version__
+from ..errors import FttpnnError
+
+__all__ = ["main"]
+
+# name -> (module, one-line help); modules are imported only when their command runs,
+# so `fttpnn-pin validate` does not pay for matplotlib or meshcat.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "validate": ("fttpnn_pin.cli.validate", "check the analytic model (54)-(58) against a URDF"),
+    "simulate": ("fttpnn_pin.cli.simulate", "run one controller on a scenario"),
+    "compare": ("fttpnn_pin.cli.compare", "run every controller on one scenario, side by side"),
+    "reproduce": (
+        "fttpnn_pin.cli.reproduce",
+        "regenerate the paper's Figures 3-11 and claims report",
+    ),
+    "replay": ("fttpnn_pin.cli.replay", "replay a saved run in meshcat, live or as one HTML file"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors in one line with exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _build_parser() -> tuple[_Parser, dict[str, _Parser]]:
+    parser = _Parser(prog="fttpnn-pin", description="FTTP-NN workspace control on Pinocchio.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subparsers = {}
+    for name, (_module, help_text) in COMMANDS.items():
+        subparsers[name] = sub.add_parser(name, help=help_text, description=help_text)
+    return parser, subparsers
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``fttpnn-pin``; returns the process exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser, subparsers = _build_parser()
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command in COMMANDS:
+        module = importlib.import_module(COMMANDS[command][0])
+        module.configure_parser(subparsers[command], command)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors and --help: argparse has printed them
+        return int(exc.code or 0)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(module.run(args))
+    except FttpnnError as exc:
+        print(f"fttpnn-pin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"fttpnn-pin {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `fttpnn-pin validate | head`: the reader left, not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""``fttpnn-pin reproduce``: the paper's Section 4 (:mod:`fttpnn_pin.study.reproduce`)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from ..errors import ConfigError
+from ..study.render import BEGIN, END
+from ..study.reproduction import reproduce
+
+__all__ = ["configure_parser", "run"]
+
+
+def configure_parser(parser: argparse.ArgumentParser, command: str = "reproduce") -> None:
+    """Add the arguments of ``reproduce``."""
+    parser.add_argument(
+        "--out", metavar="DIR", default="results", help="output folder (default: results)"
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help="runs in parallel (default: the number of CPUs); the results do not depend on it",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="simulated time of every run [s] (default: the paper's 10 s)",
+    )
+    parser.add_argument("--figures", metavar="DIR", help="also copy the figure PNGs into DIR")
+    parser.add_argument(
+        "--docs", metavar="FILE.md", help=f"rewrite the tables between {BEGIN} and {END} in FILE.md"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the arguments, then run :func:`reproduce`."""
+    out = Path(args.out)
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs {args.jobs} must be >= 1")
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError(f"--duration {args.duration} must be > 0 [s]")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a folder; choose another path")
+    figures = Path(args.figures) if args.figures else None
+    if figures is not None and figures.exists() and not figures.is_dir():
+        raise ConfigError(f"--figures {figures} exists and is not a folder")
+    docs = Path(args.docs) if args.docs else None
+    if docs is not None and (not docs.is_file() or BEGIN not in docs.read_text()):
+        raise ConfigError(f"--docs {docs} must be an existing file with a {BEGIN} ... {END} block")
+    out.mkdir(parents=True, exist_ok=True)
+    return reproduce(out, args.jobs, args.duration, figures_dir=figures, docs=docs)

@@ -1,0 +1,60 @@
+"""``fttpnn-pin validate``: is this URDF the paper's arm, or what its model is.
+
+``--params paper`` (default) asks "is this URDF the paper's arm?"; ``--params urdf`` "does
+the paper's form with the URDF's own P, l1, l2, g describe it?", or, for an arm of 3 joints,
+for which the paper has no closed form, "does its model have the properties the controller
+relies on?". The checks are :mod:`fttpnn_pin.validate`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from ..errors import ConfigError, ModelError
+from ..model.analytic import PAPER_PARAMS, PaperParams
+from ..model.params import derive_paper_params
+from ..scenario.parts import ArmConfig
+from ..scenario.resolve import load_arm_config
+from ..validate.report import format_report
+from ..validate.session import validate_arm
+from .options import add_arm_options, arm_config_from_args
+
+__all__ = ["configure_parser", "run"]
+
+
+def configure_parser(parser: argparse.ArgumentParser, command: str = "validate") -> None:
+    """Add the ``validate`` arguments."""
+    add_arm_options(parser, structure=True)
+    parser.add_argument("--samples", type=int, default=1000, help="random states (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument(
+        "--params",
+        choices=("paper", "urdf"),
+        default="paper",
+        help="paper: is this the paper's arm?  urdf: does the analytic form with "
+        "P, l1, l2 derived from the URDF describe it? (3 joints: model-independent "
+        "checks only) (default paper)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the report as JSON only")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``validate``: 0 when everything passes, 1 on any mismatch."""
+    config = arm_config_from_args(ArmConfig(), args)
+    if args.samples <= 0:  # before loading: the cheaper error first
+        raise ConfigError(f"--samples must be positive, got {args.samples}", key="samples")
+    arm = load_arm_config(config)
+    if arm.n != 2 and args.params == "paper":
+        raise ModelError(
+            f"{arm.urdf_path} has {arm.n} joints, so it is not the paper's arm: that needs "
+            "exactly two revolute joints (--params urdf checks any arm's model)"
+        )
+    params: PaperParams | None
+    if args.params == "paper":
+        params = PAPER_PARAMS
+    else:  # the paper has closed forms for a planar 2-joint arm only
+        params = derive_paper_params(arm) if arm.n == 2 else None
+    report = validate_arm(arm, params, args.samples, args.seed, params_label=args.params)
+    print(json.dumps(report.to_dict(), indent=2) if args.json else format_report(report))
+    return 0 if report.passed else 1

@@ -1,0 +1,40 @@
+"""Control: the funnel (12)-(19), the RBF networks (7)-(11), (30)-(44), the gains, FTTP-NN (37)
+and the baselines, on one :class:`Controller` protocol; :data:`REGISTRY` lists them."""
+
+from __future__ import annotations
+
+from .base import Controller, Reference
+from .baselines import ComputedTorqueController, PidController, RobustController
+from .fttpnn import EPS_LIMIT, FttpnnController
+from .funnel import Funnel, FunnelParams
+from .gains import CtcGains, FttpnnGains, PidGains, RobustGains
+from .registry import (
+    COMPARED,
+    CONTROLLERS,
+    REGISTRY,
+    ControllerInfo,
+    build_controller,
+    controller_info,
+)
+
+__all__ = [
+    "COMPARED",
+    "CONTROLLERS",
+    "EPS_LIMIT",
+    "REGISTRY",
+    "ComputedTorqueController",
+    "Controller",
+    "ControllerInfo",
+    "CtcGains",
+    "FttpnnController",
+    "FttpnnGains",
+    "Funnel",
+    "FunnelParams",
+    "PidController",
+    "PidGains",
+    "Reference",
+    "RobustController",
+    "RobustGains",
+    "build_controller",
+    "controller_info",
+]

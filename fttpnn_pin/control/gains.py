@@ -1,0 +1,138 @@
+"""Controller gains as frozen, validated dataclasses (one per controller).
+
+Defaults are the paper's (Section 4) for FTTP-NN; the baselines' defaults and their
+justification are in docs/controller.md ("Baselines, chosen fairly").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from ..errors import ConfigError
+
+__all__ = ["CtcGains", "FttpnnGains", "PidGains", "RobustGains"]
+
+
+def _check_positive(
+    obj: object, section: str, allow_zero: tuple[str, ...] = (), signed: tuple[str, ...] = ()
+) -> None:
+    for f in fields(obj):  # type: ignore[arg-type]
+        value = getattr(obj, f.name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if f.name in signed:
+            if not math.isfinite(value):
+                raise ConfigError(f"{section}.{f.name} must be finite", key=f"{section}.{f.name}")
+            continue
+        ok = value >= 0 if f.name in allow_zero else value > 0
+        if not (math.isfinite(value) and ok):
+            need = ">= 0" if f.name in allow_zero else "> 0"
+            raise ConfigError(
+                f"{section}.{f.name} = {value} must be finite and {need}", key=f"{section}.{f.name}"
+            )
+
+
+@dataclass(frozen=True)
+class FttpnnGains:
+    """Gains of the FTTP-NN law (37) and adaptive laws (42)-(44), networks (7)-(11).
+
+    Attributes:
+        K: K_r = K I, proportional gain on r [N s/m].
+        Es: robust gain of Es sgn(r) [N].
+        Lambda: Lambda = Lambda I in (27)-(28) [1/s].
+        A: adaptation gain of the H_x network (42).
+        B: adaptation gain of the C_x network (43).
+        C: adaptation gain of the g_x network (44).
+        nodes: hidden nodes per network element.
+        centre_min: first node centre, on every input [rad or rad/s].
+        centre_max: last node centre [rad or rad/s].
+        width: Gaussian width b in s_j = exp(-||Xi - mu_j||^2 / b^2), eq. (8).
+        transform: True drives the loop with the transformed error eps (17); False with the
+            raw error e (the plain adaptive law of the notes, for comparison).
+        leakage: sigma-modification -sigma W added to (42)-(44) [1/s]; 0 is the paper's law
+            (docs/controller.md, "bursting").
+    """
+
+    K: float = 30.0
+    Es: float = 0.5
+    Lambda: float = 15.0
+    A: float = 2.0
+    B: float = 0.10
+    C: float = 5.0
+    nodes: int = 7
+    centre_min: float = -1.5
+    centre_max: float = 1.5
+    width: float = 10.0
+    transform: bool = True
+    leakage: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_positive(
+            self,
+            "fttpnn",
+            allow_zero=("Es", "A", "B", "C", "leakage"),
+            signed=("centre_min", "centre_max"),
+        )
+        if not isinstance(self.nodes, int) or self.nodes < 1:
+            raise ConfigError(
+                f"fttpnn.nodes = {self.nodes} must be an integer >= 1", key="fttpnn.nodes"
+            )
+        if not self.centre_max >= self.centre_min:
+            raise ConfigError(
+                "fttpnn.centre_max must be >= fttpnn.centre_min", key="fttpnn.centre_max"
+            )
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Workspace PID: tau_x = kp e + ki int e dt + kd de/dt, tau = J^T tau_x.
+
+    Attributes:
+        kp: proportional gain [N/m].
+        ki: integral gain [N/(m s)].
+        kd: derivative gain [N s/m].
+    """
+
+    kp: float = 450.0
+    ki: float = 1687.5
+    kd: float = 30.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "pid", allow_zero=("ki", "kd"))
+
+
+@dataclass(frozen=True)
+class RobustGains:
+    """The paper's "robust control": tau_x = K r + Es sgn(r), r = de + Lambda e, no network.
+
+    Attributes:
+        K: gain on r [N s/m].
+        Lambda: [1/s].
+        Es: switching gain [N].
+    """
+
+    K: float = 30.0
+    Lambda: float = 15.0
+    Es: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "robust", allow_zero=("Es",))
+
+
+@dataclass(frozen=True)
+class CtcGains:
+    """Ideal computed torque with the plant's true model (a reference, not a competitor).
+
+    ddx_cmd = ddx_d + kd de + kp e, ddq = J^-1 (ddx_cmd - Jdot dq), tau = H ddq + C dq + g.
+
+    Attributes:
+        kp: [1/s^2].
+        kd: [1/s].
+    """
+
+    kp: float = 225.0
+    kd: float = 30.0
+
+    def __post_init__(self) -> None:
+        _check_positive(self, "ctc")

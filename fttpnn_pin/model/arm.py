@@ -1,0 +1,212 @@
+"""Load an arm from a URDF into Pinocchio: tip frame, plane of motion, gravity.
+
+The plant of every simulation is :func:`pinocchio.aba` on the model loaded here. A URDF
+carries no gravity, so :func:`load_arm` sets ``model.gravity`` explicitly: the paper's
+shipped arm gets the paper's g = 9.8 m/s^2 along -y, in its plane of motion (eq. (56));
+any other URDF gets Pinocchio's default (0, 0, -9.81) unless the caller gives one.
+
+Workspace coordinates x are rows of the tip frame's position in the world (the linear rows
+of its LOCAL_WORLD_ALIGNED Jacobian): for a planar 2-joint arm, the two world axes spanning
+the plane normal to its (parallel) joint axes; for a 3-joint arm, all three.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+from .urdf import (
+    add_offset_frame,
+    check_joints,
+    lock_joints,
+    parse_gravity,
+    parse_urdf,
+    resolve_urdf_path,
+    workspace_rows,
+)
+
+__all__ = [
+    "PAPER_GRAVITY",
+    "PAPER_TIP_FRAME",
+    "Arm",
+    "load_arm",
+    "paper_urdf",
+]
+
+PAPER_GRAVITY: tuple[float, float, float] = (0.0, -9.8, 0.0)
+"""Gravity of the paper's arm [m/s^2]: g = 9.8 in the plane of motion, along -x2 (eq. (56))."""
+
+PAPER_TIP_FRAME = "tip"
+
+
+def paper_urdf() -> Path:
+    """Path of the shipped URDF of the paper's arm (works from a checkout and an install)."""
+    return Path(str(resources.files("fttpnn_pin") / "data" / "planar_2r.urdf"))
+
+
+@dataclass(frozen=True, eq=False)
+class Arm:
+    """A Pinocchio model with the choices that make it a workspace-controlled arm.
+
+    Attributes:
+        model: the Pinocchio model, gravity already set.
+        urdf_path: the URDF it was loaded from.
+        tip_frame: name of the controlled frame.
+        tip_frame_id: its Pinocchio frame index.
+        rows: world axes (0 = x, 1 = y, 2 = z) forming the workspace coordinates.
+        visual_model: visual geometry, when loaded with ``with_visuals=True``.
+        package_dirs: folders used to resolve ``package://`` mesh paths.
+    """
+
+    model: pin.Model
+    urdf_path: Path
+    tip_frame: str
+    tip_frame_id: int
+    rows: tuple[int, ...]
+    visual_model: pin.GeometryModel | None = None
+    package_dirs: tuple[str, ...] = ()
+    _rows: slice = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Any subset of {0, 1, 2} in increasing order is a slice; slicing is a view, which
+        # keeps the kinematics call cheap in a loop that runs 20 000 times a second.
+        rows = self.rows
+        step = rows[1] - rows[0] if len(rows) > 1 else 1
+        if list(rows) != list(range(rows[0], rows[-1] + 1, step)):
+            raise ModelError(f"workspace rows {rows} must be increasing world axes")
+        object.__setattr__(self, "_rows", slice(rows[0], rows[-1] + 1, step))
+
+    @property
+    def n(self) -> int:
+        """Number of joints (degrees of freedom)."""
+        return int(self.model.nv)
+
+    @property
+    def m(self) -> int:
+        """Number of controlled workspace coordinates."""
+        return len(self.rows)
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """World gravity vector [m/s^2]."""
+        return np.array(self.model.gravity.linear, dtype=float)
+
+    def new_data(self) -> pin.Data:
+        """A fresh Pinocchio workspace; plant and controller each own one."""
+        return self.model.createData()
+
+    def kinematics(
+        self, data: pin.Data, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Tip position, velocity, Jacobian and its time variation in workspace rows.
+
+        What a real controller knows: the arm's geometry, not its inertia.
+
+        Args:
+            data: Pinocchio data to compute in.
+            q: joint angles [rad], shape (n,).
+            dq: joint velocities [rad/s], shape (n,).
+
+        Returns:
+            x [m] (m,), dx [m/s] (m,), J [m/rad] (m, n), Jdot [m/(rad s)] (m, n), so that
+            ddx = J ddq + Jdot dq (the relation behind eq. (50)).
+        """
+        model, fid, rows = self.model, self.tip_frame_id, self._rows
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+        pin.updateFramePlacements(model, data)
+        jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        jdot = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        # .translation is a view into data, which the next call overwrites: copy it.
+        x = data.oMf[fid].translation[rows].copy()
+        return x, jac @ dq, jac, jdot
+
+    def tip_position(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
+        """Tip position in workspace rows [m] (forward kinematics only)."""
+        pin.framesForwardKinematics(self.model, data, q)
+        return data.oMf[self.tip_frame_id].translation[self._rows].copy()
+
+    def joint_dynamics(
+        self, data: pin.Data, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The plant's true joint-space H, C, g (eqs. (54)-(56) for the paper's arm).
+
+        Ground truth for plots and the ideal computed-torque reference only: adaptive and
+        baseline controllers never call this.
+
+        Returns:
+            H [kg m^2] (n, n) symmetrised crba; C [kg m^2/s] (n, n) with dH = C + C^T;
+            g [N m] (n,).
+        """
+        mass = pin.crba(self.model, data, q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        cor = pin.computeCoriolisMatrix(self.model, data, q, dq).copy()
+        grav = pin.computeGeneralizedGravity(self.model, data, q).copy()
+        return mass, cor, grav
+
+    def forward_dynamics(
+        self, data: pin.Data, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+    ) -> np.ndarray:
+        """Joint accelerations [rad/s^2] from torques [N m]: Pinocchio's ABA."""
+        return pin.aba(self.model, data, q, dq, tau)
+
+
+def load_arm(
+    urdf: str | Path | None = None,
+    tip_frame: str | None = None,
+    gravity: tuple[float, ...] | np.ndarray | None = None,
+    with_visuals: bool = False,
+    *,
+    tip_offset: tuple[float, ...] | None = None,
+    joints: tuple[str, ...] | None = None,
+    locked_q: tuple[float, ...] | None = None,
+) -> Arm:
+    """Load a URDF as a workspace-controlled arm.
+
+    Args:
+        urdf: path of the URDF (``package://example-robot-data/robots/...`` is found in
+            the installed example-robot-data); None for the paper's arm shipped here.
+        tip_frame: the frame whose position is controlled; None for "tip" when the model
+            has one, else the last frame of the model.
+        gravity: world gravity [m/s^2]; None for the paper's (0, -9.8, 0) on the shipped
+            arm and Pinocchio's (0, 0, -9.81) on any other URDF.
+        with_visuals: also load the visual geometry (for meshcat).
+        tip_offset: a point [m] in ``tip_frame``'s coordinates to control instead of its
+            origin (a new frame ``<tip_frame>_offset`` is added there), e.g. the end of a
+            link whose URDF has no frame at its tip.
+        joints: names of the joints to keep; the others are locked (pinocchio's
+            buildReducedModel), e.g. the first three joints of a 6-joint arm.
+        locked_q: angles [rad] of the locked joints, in model order; None for neutral.
+
+    Raises:
+        ModelError: missing or malformed file, unsupported joints, unknown tip frame.
+    """
+    shipped = urdf is None
+    path = paper_urdf() if urdf is None else resolve_urdf_path(urdf)
+    model, visual, package_dirs = parse_urdf(path, with_visuals)
+    if joints:
+        model, visual = lock_joints(model, visual, joints, locked_q, path)
+    check_joints(model, path)
+    if tip_frame is None:
+        tip_frame = PAPER_TIP_FRAME if model.existFrame(PAPER_TIP_FRAME) else model.frames[-1].name
+    if not model.existFrame(tip_frame):
+        names = ", ".join(f.name for f in model.frames[1:])
+        raise ModelError(f"{path} has no frame '{tip_frame}'; choose one of: {names}")
+    if tip_offset is not None and any(tip_offset):
+        tip_frame = add_offset_frame(model, tip_frame, tip_offset)
+    if gravity is None:
+        gravity = PAPER_GRAVITY if shipped else tuple(model.gravity.linear)
+    model.gravity.linear = parse_gravity(gravity)
+    return Arm(
+        model=model,
+        urdf_path=path.resolve(),
+        tip_frame=tip_frame,
+        tip_frame_id=int(model.getFrameId(tip_frame)),
+        rows=workspace_rows(model, path),
+        visual_model=visual,
+        package_dirs=package_dirs,
+    )

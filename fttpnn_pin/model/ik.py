@@ -1,0 +1,47 @@
+"""Numerical inverse kinematics on Pinocchio: the initial joint state from a workspace point.
+
+The closed-form IK of eqs. (4)-(5) is in :mod:`fttpnn_pin.analytic` for the paper's arm;
+this Newton iteration works for any arm with a square workspace Jacobian, and converges to
+the branch (elbow) nearest its starting guess.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ConfigError
+from .arm import Arm
+
+__all__ = ["solve_position"]
+
+
+def solve_position(
+    arm: Arm, x_target: np.ndarray, q_guess: np.ndarray, tol: float = 1e-12, max_iter: int = 100
+) -> np.ndarray:
+    """Joint angles [rad] placing the tip at ``x_target`` [m], by Newton from ``q_guess``.
+
+    Raises:
+        ConfigError: no convergence (point unreachable, or a singular guess).
+    """
+    if q_guess.shape != (arm.n,):
+        raise ConfigError(
+            f"initial.q_guess needs {arm.n} joint angles, got {q_guess.size}", key="initial.q_guess"
+        )
+    data = arm.new_data()
+    q = np.array(q_guess, dtype=float)
+    zero = np.zeros(arm.n)
+    for _ in range(max_iter):
+        x, _dx, J, _Jd = arm.kinematics(data, q, zero)
+        err = x_target - x
+        if np.max(np.abs(err)) < tol:
+            return q
+        try:
+            q = q + np.linalg.lstsq(J, err, rcond=None)[0]
+        except np.linalg.LinAlgError:
+            break
+    raise ConfigError(
+        f"initial.x0 = {np.round(x_target, 6).tolist()} is not reachable from initial.q_guess = "
+        f"{np.round(q_guess, 6).tolist()} (residual {np.max(np.abs(err)):.3g} m); move the point "
+        "inside the workspace or change the guess",
+        key="initial.x0",
+    )

@@ -1,0 +1,257 @@
+"""From a URDF to a Pinocchio model fit for workspace control.
+
+Parsing (with visual geometry and ``package://`` paths resolved against the installed
+example-robot-data), the joint checks, locking joints (``pinocchio.buildReducedModel``), an
+offset tip frame, and the plane of motion. :func:`fttpnn_pin.arm.load_arm` composes these.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+
+__all__ = [
+    "add_offset_frame",
+    "check_joints",
+    "joint_axes_world",
+    "lock_joints",
+    "parse_gravity",
+    "parse_urdf",
+    "resolve_urdf_path",
+    "robot_data_dir",
+    "workspace_rows",
+]
+
+_AXIS_TOL = 1e-9
+
+
+def robot_data_dir() -> Path:
+    """The ``robots`` folder of the installed example-robot-data package (no download).
+
+    Raises:
+        ModelError: when example-robot-data is not installed.
+    """
+    rel = "cmeel.prefix/share/example-robot-data/robots"
+    try:
+        where = Path(str(metadata.distribution("example-robot-data").locate_file(rel)))
+    except metadata.PackageNotFoundError:
+        where = None
+    if where is not None and where.is_dir():
+        return where
+    raise ModelError(
+        "example-robot-data's robot files were not found; pip install example-robot-data"
+    )
+
+
+def resolve_urdf_path(urdf: str | Path) -> Path:
+    """A URDF path; ``package://example-robot-data/...`` resolves inside the installed package.
+
+    Raises:
+        ModelError: a ``package://`` URI of another package (only example-robot-data is known).
+    """
+    text = str(urdf)
+    prefix = "package://example-robot-data/"
+    if text.startswith(prefix):
+        return robot_data_dir().parent / text[len(prefix) :]
+    if text.startswith("package://"):
+        raise ModelError(
+            f"cannot resolve {text}: only package://example-robot-data/... is known; "
+            "give a file path"
+        )
+    return Path(text)
+
+
+def parse_urdf(
+    path: Path, with_visuals: bool
+) -> tuple[pin.Model, pin.GeometryModel | None, tuple[str, ...]]:
+    """Parse a URDF into a model (and its visual geometry), in one line or none on stderr.
+
+    What urdfdom prints while parsing is held back: on failure its first ``Error:`` line
+    joins the error message; on success it is written to ``sys.stderr`` afterwards, so a
+    warning stays visible.
+
+    Returns:
+        model, visual model (None unless ``with_visuals``), package folders used for meshes.
+
+    Raises:
+        ModelError: missing file, a directory, or one Pinocchio cannot parse (the first line
+            of its message, and urdfdom's detail in parentheses).
+    """
+    if path.is_dir():
+        raise ModelError(f"{path} is a directory, not a URDF file; give the .urdf file in it")
+    if not path.is_file():
+        raise ModelError(f"URDF file not found: {path}; give an existing file with --urdf")
+    package_dirs: tuple[str, ...] = ()
+    error: Exception | None = None
+    parsed: tuple[pin.Model, pin.GeometryModel | None, tuple[str, ...]]
+    with _fd2_held_back() as printed:
+        try:
+            if not with_visuals:
+                parsed = pin.buildModelFromUrdf(str(path)), None, ()
+            else:
+                try:
+                    # package://example-robot-data/robots/... resolves against share/
+                    package_dirs = (str(robot_data_dir().parent.parent),)
+                except ModelError:
+                    package_dirs = ()
+                model, _collision, visual = pin.buildModelsFromUrdf(
+                    str(path),
+                    package_dirs=[*package_dirs, str(path.parent)],
+                    geometry_types=[pin.GeometryType.COLLISION, pin.GeometryType.VISUAL],
+                )
+                parsed = model, visual, package_dirs
+        except (RuntimeError, ValueError, OSError) as exc:
+            error = exc
+    said = printed[0] if printed else ""
+    if error is not None:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        found = [ln.split(":", 1)[1].strip() for ln in said.splitlines() if ln.startswith("Error:")]
+        detail = f" ({found[0]})" if found else ""
+        raise ModelError(f"cannot parse URDF {path}: {first}{detail}") from None
+    if said:
+        sys.stderr.write(said)
+    return parsed
+
+
+@contextmanager
+def _fd2_held_back() -> Iterator[list[str]]:
+    """Send file descriptor 2 to a temporary file; on exit, the list holds what was printed.
+
+    urdfdom's C++ code prints parse errors straight to fd 2 before Pinocchio raises, so
+    redirecting ``sys.stderr`` cannot catch them. fd 2 is process-wide: whatever another
+    thread writes during the parse (milliseconds) is held back with it.
+    """
+    printed: list[str] = []
+    sys.stderr.flush()  # what Python buffered so far belongs before, not in the capture
+    try:
+        saved = os.dup(2)
+    except OSError:  # no usable fd 2: nothing to keep quiet
+        yield printed
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield printed
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            printed.append(sink.read().decode(errors="replace"))
+
+
+def check_joints(model: pin.Model, urdf: Path) -> None:
+    """Refuse models without joints or with joints other than 1-DOF revolute ones."""
+    if model.nv == 0:
+        raise ModelError(f"{urdf} has no movable joint; an arm needs revolute joints")
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        short = joint.shortname()
+        if joint.nq != 1 or joint.nv != 1 or not short.startswith("JointModelR") or "UB" in short:
+            raise ModelError(
+                f"{urdf}: joint '{model.names[jid]}' is {short}; only 1-DOF revolute joints "
+                "are supported (make continuous joints revolute with limits)"
+            )
+
+
+def lock_joints(
+    model: pin.Model,
+    visual: pin.GeometryModel | None,
+    keep: tuple[str, ...],
+    locked_q: tuple[float, ...] | None,
+    urdf: Path,
+) -> tuple[pin.Model, pin.GeometryModel | None]:
+    """Keep the joints named in ``keep``; lock the others at ``locked_q`` (model order) or neutral.
+
+    Raises:
+        ModelError: an unknown joint name, or ``locked_q`` of the wrong length.
+    """
+    names = list(model.names)[1:]
+    unknown = [j for j in keep if j not in names]
+    if unknown:
+        raise ModelError(f"{urdf} has no joint '{unknown[0]}'; its joints are: {', '.join(names)}")
+    lock = [jid for jid in range(1, model.njoints) if model.names[jid] not in keep]
+    q_ref = pin.neutral(model)
+    if locked_q:
+        if len(locked_q) != len(lock):
+            raise ModelError(
+                f"arm.locked_q has {len(locked_q)} angles but {len(lock)} joints are locked "
+                f"({', '.join(model.names[j] for j in lock)})"
+            )
+        for jid, value in zip(lock, locked_q, strict=True):
+            q_ref[model.joints[jid].idx_q] = value
+    if visual is None:
+        return pin.buildReducedModel(model, lock, q_ref), None
+    reduced, reduced_visual = pin.buildReducedModel(model, visual, lock, q_ref)
+    return reduced, reduced_visual
+
+
+def add_offset_frame(model: pin.Model, frame: str, offset: tuple[float, ...]) -> str:
+    """Add an operational frame at ``offset`` [m] in ``frame``'s coordinates; return its name."""
+    vec = np.asarray(offset, dtype=float)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+        raise ModelError(f"arm.tip_offset must be 3 finite numbers [m], got {list(offset)}")
+    fid = model.getFrameId(frame)
+    parent = model.frames[fid]
+    placement = parent.placement * pin.SE3(np.eye(3), vec)
+    name = f"{frame}_offset"
+    model.addFrame(pin.Frame(name, parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME))
+    return name
+
+
+def parse_gravity(gravity: tuple[float, ...] | np.ndarray) -> np.ndarray:
+    """Gravity as a finite 3-vector [m/s^2]."""
+    vec = np.asarray(gravity, dtype=float).reshape(-1)
+    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
+        raise ModelError(f"gravity must be 3 finite numbers [m/s^2], got {list(np.ravel(gravity))}")
+    return vec
+
+
+def joint_axes_world(model: pin.Model) -> np.ndarray:
+    """Each joint's rotation axis in the world frame at the neutral configuration, (n, 3)."""
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    axes = []
+    for jid in range(1, model.njoints):
+        jac = pin.getJointJacobian(model, data, jid, pin.WORLD)
+        axes.append(jac[3:, model.joints[jid].idx_v])
+    return np.array(axes)
+
+
+def workspace_rows(model: pin.Model, urdf: Path) -> tuple[int, ...]:
+    """World axes forming the workspace coordinates.
+
+    Two joints: the plane normal to their (parallel) axes, which must be a world axis;
+    three joints: all of x, y, z.
+
+    Raises:
+        ModelError: another joint count, non-parallel axes, or a plane not aligned with
+            the world axes.
+    """
+    if model.nv == 3:
+        return (0, 1, 2)
+    if model.nv != 2:
+        raise ModelError(
+            f"{urdf} has {model.nv} joints; workspace position control needs 2 (planar) or 3; "
+            "keep two or three with arm.joints (the others are locked)"
+        )
+    axes = joint_axes_world(model)
+    normal = axes[0] / np.linalg.norm(axes[0])
+    if np.linalg.norm(np.cross(normal, axes[1])) > 1e-6 * np.linalg.norm(axes[1]):
+        raise ModelError(f"{urdf}: the two joint axes are not parallel, so the arm is not planar")
+    aligned = np.flatnonzero(np.abs(np.abs(normal) - 1.0) < _AXIS_TOL)
+    if aligned.size != 1:
+        raise ModelError(
+            f"{urdf}: the joint axes {np.round(normal, 6).tolist()} are not along a world axis; "
+            "rotate the base so the plane of motion is a world coordinate plane"
+        )
+    return tuple(int(i) for i in range(3) if i != aligned[0])

@@ -1,0 +1,205 @@
+"""A scenario: arm, reference, initial state, funnel, gains and timing, read from TOML.
+
+The shipped default (``scenarios/paper.toml``) is the paper's Section 4. Every value can be
+overridden with dotted keys (``--set fttpnn.K=40``), and :func:`scenario_to_dict` gives the
+plain dict stored in each run's metadata.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..control.funnel import FunnelParams
+from ..control.gains import CtcGains, FttpnnGains, PidGains, RobustGains
+from ..errors import ConfigError
+from .parts import ArmConfig, Evaluation, Guard, InitialState, Payload, Timing
+from .trajectory import Circle
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "SECTIONS",
+    "Scenario",
+    "apply_overrides",
+    "load_scenario",
+    "paper_scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "shipped_scenarios",
+]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a run needs besides the choice of controller."""
+
+    name: str = "paper"
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    trajectory: Circle = field(default_factory=Circle)
+    initial: InitialState = field(default_factory=InitialState)
+    timing: Timing = field(default_factory=Timing)
+    funnel: FunnelParams = field(default_factory=FunnelParams)
+    fttpnn: FttpnnGains = field(default_factory=FttpnnGains)
+    pid: PidGains = field(default_factory=PidGains)
+    robust: RobustGains = field(default_factory=RobustGains)
+    ctc: CtcGains = field(default_factory=CtcGains)
+    guard: Guard = field(default_factory=Guard)
+    evaluation: Evaluation = field(default_factory=Evaluation)
+    payload: Payload = field(default_factory=Payload)
+
+    def __post_init__(self) -> None:
+        if len(self.initial.x0) != self.trajectory.dim:
+            raise ConfigError(
+                f"initial.x0 has {len(self.initial.x0)} components but the trajectory has "
+                f"{self.trajectory.dim}",
+                key="initial.x0",
+            )
+
+
+SECTIONS: dict[str, type] = {
+    "arm": ArmConfig,
+    "trajectory": Circle,
+    "initial": InitialState,
+    "timing": Timing,
+    "funnel": FunnelParams,
+    "fttpnn": FttpnnGains,
+    "pid": PidGains,
+    "robust": RobustGains,
+    "ctc": CtcGains,
+    "guard": Guard,
+    "evaluation": Evaluation,
+    "payload": Payload,
+}
+"""Scenario section name -> the frozen dataclass it is read into (its keys are its fields)."""
+
+
+def _coerce(cls: type, key: str, value: Any) -> Any:
+    """TOML value -> dataclass field value (lists to tuples, ints to floats where due)."""
+    default = next(f for f in dataclasses.fields(cls) if f.name == key).default
+    if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
+        return tuple(value)
+    if isinstance(value, list):
+        try:
+            return tuple(float(v) for v in value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{cls.__name__}.{key} must be a list of numbers", key=key) from None
+    if isinstance(default, bool) or isinstance(value, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false, got {value!r}", key=key)
+        return value
+    if isinstance(default, float) and isinstance(value, int):
+        return float(value)
+    return value
+
+
+def scenario_from_dict(data: dict[str, Any]) -> Scenario:
+    """Build a :class:`Scenario` from a TOML-shaped dict; unknown keys are errors."""
+    kwargs: dict[str, Any] = {}
+    for section, value in data.items():
+        if section == "name":
+            kwargs["name"] = str(value)
+            continue
+        if section not in SECTIONS:
+            raise ConfigError(
+                f"unknown scenario section '{section}'; known: name, {', '.join(SECTIONS)}",
+                key=section,
+            )
+        if not isinstance(value, dict):
+            raise ConfigError(f"scenario section '{section}' must be a table", key=section)
+        cls = SECTIONS[section]
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(value) - names)
+        if unknown:
+            raise ConfigError(
+                f"unknown key '{section}.{unknown[0]}'; "
+                f"known in [{section}]: {', '.join(sorted(names))}",
+                key=f"{section}.{unknown[0]}",
+            )
+        try:
+            kwargs[section] = cls(**{k: _coerce(cls, k, v) for k, v in value.items()})
+        except TypeError as exc:
+            raise ConfigError(f"[{section}]: {exc}", key=section) from None
+    return Scenario(**kwargs)
+
+
+def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
+    """Plain, JSON- and TOML-friendly dict of a scenario (tuples become lists)."""
+
+    def plain(obj: Any) -> Any:
+        if isinstance(obj, tuple):
+            return [plain(v) for v in obj]
+        if isinstance(obj, dict):
+            return {k: plain(v) for k, v in obj.items() if v is not None}
+        return obj
+
+    return plain(dataclasses.asdict(scenario))
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package (``--config NAME`` loads one)."""
+    folder = resources.files("fttpnn_pin.scenario") / "scenarios"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(path: str | Path | None = None) -> Scenario:
+    """Read a scenario TOML file, or a shipped one by name; None for the paper's.
+
+    Args:
+        path: a TOML file, or the name of a shipped scenario (``paper``,
+            ``double_pendulum``, ``ur5_3dof``: :func:`shipped_scenarios`).
+
+    Raises:
+        ConfigError: missing file, TOML syntax error, unknown key or invalid value.
+    """
+    name = "paper" if path is None else str(path)
+    if name in shipped_scenarios() and not Path(name).is_file():
+        text = (resources.files("fttpnn_pin.scenario") / "scenarios" / f"{name}.toml").read_text()
+        where = f"{name}.toml"
+    else:
+        p = Path(name)
+        if not p.is_file():
+            raise ConfigError(
+                f"scenario file not found: {p}; give a TOML file or one of: "
+                f"{', '.join(shipped_scenarios())}"
+            )
+        text, where = p.read_text(), str(p)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where} is not valid TOML: {exc}") from None
+    return scenario_from_dict(data)
+
+
+def paper_scenario() -> Scenario:
+    """The paper's Section 4 scenario as shipped."""
+    return load_scenario(None)
+
+
+def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
+    """Apply ``section.key=value`` overrides (value in TOML syntax, e.g. ``fttpnn.K=40``).
+
+    Raises:
+        ConfigError: malformed override, unknown key, or invalid value.
+    """
+    data = scenario_to_dict(scenario)
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or not name:
+            raise ConfigError(
+                f"override '{item}' must look like section.key=value, e.g. fttpnn.K=40"
+            )
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()  # a bare string such as a path
+        data.setdefault(section, {})[name] = value
+    return scenario_from_dict(data)

@@ -1,0 +1,93 @@
+"""Desired workspace trajectories x_d(t) with their first two derivatives.
+
+The paper's reference (Section 4) is the circle x_d = (0.5 cos(0.5 pi t) + 1,
+0.5 sin(0.5 pi t) + 1) [m]. :class:`Circle` generalises it to any centre, radius, rate and,
+for 3-D workspaces, any plane (spanned by two orthonormal directions u, v).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConfigError
+
+__all__ = ["Circle"]
+
+
+@dataclass(frozen=True)
+class Circle:
+    """x_d(t) = centre + radius (cos(w t + phase) u + sin(w t + phase) v).
+
+    Attributes:
+        centre: circle centre in workspace coordinates [m].
+        radius: radius [m], > 0.
+        angular_rate: w [rad/s] (the paper's 0.5 pi).
+        phase: phase at t = 0 [rad].
+        u: first in-plane unit direction (defaults to the first workspace axis).
+        v: second in-plane unit direction, orthogonal to u (defaults to the second axis).
+    """
+
+    centre: tuple[float, ...] = (1.0, 1.0)
+    radius: float = 0.5
+    angular_rate: float = 0.5 * math.pi
+    phase: float = 0.0
+    u: tuple[float, ...] | None = None
+    v: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        m = len(self.centre)
+        if m < 2 or not all(math.isfinite(c) for c in self.centre):
+            raise ConfigError(
+                f"trajectory.centre must hold >= 2 finite numbers, got {list(self.centre)}",
+                key="trajectory.centre",
+            )
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise ConfigError(
+                f"trajectory.radius = {self.radius} must be > 0 [m]", key="trajectory.radius"
+            )
+        if not (math.isfinite(self.angular_rate) and math.isfinite(self.phase)):
+            raise ConfigError("trajectory.angular_rate and phase must be finite", key="trajectory")
+        u, v = self.directions()
+        if (
+            abs(np.linalg.norm(u) - 1) > 1e-9
+            or abs(np.linalg.norm(v) - 1) > 1e-9
+            or abs(u @ v) > 1e-9
+        ):
+            raise ConfigError(
+                "trajectory.u and trajectory.v must be orthonormal and of the centre's length",
+                key="trajectory.u",
+            )
+
+    @property
+    def dim(self) -> int:
+        """Number of workspace coordinates m."""
+        return len(self.centre)
+
+    def directions(self) -> tuple[np.ndarray, np.ndarray]:
+        """The in-plane unit directions (u, v)."""
+        m = self.dim
+        eye = np.eye(m)
+        u = eye[0] if self.u is None else np.asarray(self.u, dtype=float)
+        v = eye[1] if self.v is None else np.asarray(self.v, dtype=float)
+        if u.shape != (m,) or v.shape != (m,):
+            raise ConfigError(
+                f"trajectory.u and trajectory.v need {m} components like the centre",
+                key="trajectory.u",
+            )
+        return u, v
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d [m], dx_d [m/s], ddx_d [m/s^2] at times ``t`` [s], each (len(t), m)."""
+        t = np.asarray(t, dtype=float)
+        u, v = self.directions()
+        w = self.angular_rate
+        ang = w * t + self.phase
+        c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+        r = self.radius
+        xd = np.asarray(self.centre, dtype=float) + r * (c * u + s * v)
+        dxd = r * w * (-s * u + c * v)
+        ddxd = -r * w * w * (c * u + s * v)
+        return xd, dxd, ddxd

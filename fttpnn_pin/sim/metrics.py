@@ -1,0 +1,132 @@
+"""Metrics of a run, the numbers behind the paper's claims (Sections 3.1 and 4).
+
+All errors are e = x_d - x at the control instants. ``band`` is the paper's 0.03 (claim 2),
+``T`` the funnel's preset time (claim 1).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TypedDict
+
+import numpy as np
+
+from .results import Run
+
+__all__ = ["BAND", "EstimateErrors", "RunSummary", "settling_time", "summarize"]
+
+BAND = 0.03
+"""The steady-state error bound of Section 3.1, condition (2) [m]."""
+
+
+class EstimateErrors(TypedDict):
+    """Relative RMS error of each network estimate after T, ||hat - true|| / ||true|| [-]."""
+
+    Hx: float
+    Cx: float
+    gx: float
+
+
+class RunSummary(TypedDict):
+    """What ``summary.json`` holds for a finished run (see :func:`summarize`)."""
+
+    controller: str
+    band: float
+    preset_time: float
+    duration: float
+    control_period: float
+    settling_time: float | None
+    max_abs_error: float
+    max_abs_error_after_T: float | None
+    rms_error: float
+    rms_error_after_T: float | None
+    iae: float
+    peak_torque: float
+    peak_torque_per_joint: list[float]
+    rms_torque_per_joint: list[float]
+    funnel_violations: int
+    time_outside_funnel: float
+    first_violation_time: float | None
+    estimate_errors_after_T: EstimateErrors | None
+
+
+def settling_time(t: np.ndarray, err_inf: np.ndarray, band: float) -> float | None:
+    """First instant after which max_i |e_i| stays below ``band`` for the rest of the run.
+
+    Args:
+        t: instants [s].
+        err_inf: max_i |e_i(t_k)| [m].
+        band: the band [m].
+
+    Returns:
+        the settling time [s], or None when the last sample is still outside the band.
+    """
+    outside = np.flatnonzero(~(err_inf < band))
+    if outside.size == 0:
+        return float(t[0])
+    last = outside[-1]
+    return None if last + 1 >= t.size else float(t[last + 1])
+
+
+def _estimate_errors(run: Run, after: float) -> EstimateErrors | None:
+    if "Hx_hat" not in run:
+        return None
+    sel = run["t_model"] >= after
+    if not np.any(sel):
+        return None
+    out: dict[str, float] = {}
+    for name in ("Hx", "Cx", "gx"):
+        est, true = run[f"{name}_hat"][sel], run[f"{name}_true"][sel]
+        axes = tuple(range(1, est.ndim))
+        num = np.sqrt(np.mean(np.sum((est - true) ** 2, axis=axes)))
+        den = np.sqrt(np.mean(np.sum(true**2, axis=axes)))
+        out[name] = float(num / den) if den > 0 else math.nan
+    return EstimateErrors(Hx=out["Hx"], Cx=out["Cx"], gx=out["gx"])
+
+
+def summarize(run: Run, band: float | None = None, preset_time: float | None = None) -> RunSummary:
+    """The summary written as ``summary.json``.
+
+    Args:
+        run: a finished run.
+        band: steady-state band [m]; default: the scenario's ``evaluation.band`` (0.03).
+        preset_time: T [s]; default: the run's funnel T.
+
+    Returns:
+        settling time into ``band`` [s] (None if never), max |e| after T [m], RMS of ||e||
+        over the run and after T [m], IAE = int sum_i |e_i| dt [m s], peak and RMS torque per
+        joint [N m], funnel violations (samples with e outside (13): count, first time [s],
+        and count x Ts [s], which does not depend on the period), and the networks'
+        relative RMS estimate errors after T (FTTP-NN only).
+    """
+    t, e, tau = run.t, run.e, run.tau
+    scenario = run.meta["scenario"]
+    T = float(scenario["funnel"]["T"]) if preset_time is None else preset_time
+    if band is None:
+        band = float(scenario.get("evaluation", {}).get("band", BAND))
+    ts = run.control_period
+    err_inf = np.max(np.abs(e), axis=1)
+    after = t >= T
+    norm2 = np.sum(e**2, axis=1)
+    outside = np.any((e <= run.bound_lo) | (e >= run.bound_hi), axis=1)
+    first = float(t[np.argmax(outside)]) if outside.any() else None
+    return RunSummary(
+        controller=run.controller,
+        band=band,
+        preset_time=T,
+        duration=float(t[-1]),
+        control_period=ts,
+        settling_time=settling_time(t, err_inf, band),
+        max_abs_error=float(err_inf.max()),
+        max_abs_error_after_T=float(err_inf[after].max()) if after.any() else None,
+        rms_error=float(np.sqrt(norm2.mean())),
+        rms_error_after_T=float(np.sqrt(norm2[after].mean())) if after.any() else None,
+        iae=float(np.sum(np.abs(e[:-1])) * ts),
+        peak_torque=float(np.abs(tau).max()),
+        peak_torque_per_joint=np.abs(tau).max(axis=0).tolist(),
+        rms_torque_per_joint=np.sqrt(np.mean(tau**2, axis=0)).tolist(),
+        funnel_violations=int(outside.sum()),
+        time_outside_funnel=float(outside.sum() * ts),
+        first_violation_time=first,
+        estimate_errors_after_T=_estimate_errors(run, T),
+    )

@@ -1,0 +1,123 @@
+"""The plant: ``pinocchio.aba`` on the URDF, integrated by fixed-step RK4 under held torque.
+
+The torque a digital controller computes at t_k is held constant (zero-order hold) over
+[t_k, t_k + Ts); the plant integrates that interval with ``substeps`` classical RK4 steps.
+A URDF's ``<dynamics damping>`` is part of the plant (ABA itself ignores it): -d dq is
+added to the torque at every stage.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+from numba import njit
+
+from ..model.arm import Arm
+
+__all__ = ["Plant", "rk4_step", "with_tip_mass"]
+
+
+@njit(cache=True)
+def _stage(
+    q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray, h: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    return q + h * v, dq + h * a
+
+
+@njit(cache=True)
+def _combine(
+    q: np.ndarray,
+    dq: np.ndarray,
+    v2: np.ndarray,
+    v3: np.ndarray,
+    v4: np.ndarray,
+    a1: np.ndarray,
+    a2: np.ndarray,
+    a3: np.ndarray,
+    a4: np.ndarray,
+    h: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    h6 = h / 6.0
+    return q + h6 * (dq + 2.0 * (v2 + v3) + v4), dq + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+
+
+def rk4_step(
+    arm: Arm,
+    data: pin.Data,
+    q: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    h: float,
+    damping: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One classical RK4 step [h in s] of (q, dq) under constant torque, on ``pinocchio.aba``.
+
+    Args:
+        damping: viscous joint damping [N m s/rad] (the URDF's ``<dynamics damping>``,
+            which ABA itself ignores), applied as -damping * dq at every stage; None for none.
+
+    The stage arithmetic is compiled (numba): on 2-vectors numpy's per-operation overhead
+    would cost more than the four ABA calls.
+    """
+    model = arm.model
+    h2 = 0.5 * h
+    # Two copies of the same four stages on purpose: a shared closure for the stage torque
+    # costs 2.6 us of a 23.5 us control step (bench/run.py), for arms that have no damping.
+    if damping is None:
+        a1 = pin.aba(model, data, q, dq, tau)
+        q2, v2 = _stage(q, dq, dq, a1, h2)
+        a2 = pin.aba(model, data, q2, v2, tau)
+        q3, v3 = _stage(q, dq, v2, a2, h2)
+        a3 = pin.aba(model, data, q3, v3, tau)
+        q4, v4 = _stage(q, dq, v3, a3, h)
+        a4 = pin.aba(model, data, q4, v4, tau)
+    else:
+        a1 = pin.aba(model, data, q, dq, tau - damping * dq)
+        q2, v2 = _stage(q, dq, dq, a1, h2)
+        a2 = pin.aba(model, data, q2, v2, tau - damping * v2)
+        q3, v3 = _stage(q, dq, v2, a2, h2)
+        a3 = pin.aba(model, data, q3, v3, tau - damping * v3)
+        q4, v4 = _stage(q, dq, v3, a3, h)
+        a4 = pin.aba(model, data, q4, v4, tau - damping * v4)
+    return _combine(q, dq, v2, v3, v4, a1, a2, a3, a4, h)
+
+
+def with_tip_mass(arm: Arm, mass: float) -> Arm:
+    """A copy of ``arm`` whose model carries an extra point mass [kg] at the tip frame."""
+    model = pin.Model(arm.model)
+    frame = model.frames[arm.tip_frame_id]
+    joint = frame.parentJoint
+    point = pin.Inertia(mass, frame.placement.translation, np.zeros((3, 3)))
+    model.inertias[joint] = model.inertias[joint] + point
+    return dataclasses.replace(arm, model=model)
+
+
+class Plant:
+    """The arm's forward dynamics over one control period.
+
+    Args:
+        arm: the arm (its own Pinocchio data is created here).
+        control_period: Ts [s].
+        substeps: RK4 steps per period.
+    """
+
+    def __init__(self, arm: Arm, control_period: float, substeps: int) -> None:
+        self.arm = arm
+        self.substeps = substeps
+        self.h = control_period / substeps
+        self._data = arm.new_data()
+        damping = np.array(arm.model.damping, dtype=float)
+        self.damping = damping if np.any(damping) else None
+
+    def add_tip_mass(self, mass: float) -> None:
+        """From now on the plant carries ``mass`` [kg] more at the tip (``arm`` is replaced)."""
+        self.arm = with_tip_mass(self.arm, mass)
+        self._data = self.arm.new_data()
+
+    def hold(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, dq) one control period later under the held joint torque ``tau`` [N m]."""
+        for _ in range(self.substeps):
+            q, dq = rk4_step(self.arm, self._data, q, dq, tau, self.h, self.damping)
+        return q, dq

@@ -1,0 +1,87 @@
+"""What a run records, one row per control instant, and its assembly into run arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control.base import Controller, Reference
+from ..control.funnel import Funnel
+
+__all__ = ["Recorder"]
+
+_MODEL = ("Hx", "Cx", "gx")
+
+
+class Recorder:
+    """Preallocated logs of a run (layout: :mod:`fttpnn_pin.results`).
+
+    Args:
+        rows: control instants, N.
+        n: joints.
+        m: workspace coordinates.
+        model_every: log H_x, C_x, g_x every this many instants.
+        estimates: also log the networks' estimates and the controller's eps.
+    """
+
+    def __init__(self, rows: int, n: int, m: int, model_every: int, estimates: bool) -> None:
+        self.state = {k: np.empty((rows, n)) for k in ("q", "dq", "tau")}
+        self.state.update({k: np.empty((rows, m)) for k in ("x", "dx")})
+        self.eps = np.empty((rows, m)) if estimates else None
+        self.model_every = model_every
+        self.k_model = np.arange(0, rows, model_every)
+        kinds = ("true", "hat") if estimates else ("true",)
+        self.model = {
+            f"{name}_{kind}": np.empty((self.k_model.size, *shape))
+            for kind in kinds
+            for name, shape in zip(_MODEL, ((m, m), (m, m), (m,)), strict=True)
+        }
+
+    def record(
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        ctrl: Controller,
+    ) -> None:
+        """Row k of the state logs (and eps, read from the controller)."""
+        s = self.state
+        s["q"][k], s["dq"][k], s["tau"][k], s["x"][k], s["dx"][k] = q, dq, tau, x, dx
+        if self.eps is not None:
+            self.eps[k] = ctrl.transformed_error()
+
+    def record_model(
+        self, k: int, truth: tuple[np.ndarray, ...], estimate: tuple[np.ndarray, ...] | None
+    ) -> None:
+        """Pinocchio's H_x, C_x, g_x at instant k (a multiple of ``model_every``), and estimates."""
+        j = k // self.model_every
+        for name, value in zip(_MODEL, truth, strict=True):
+            self.model[f"{name}_true"][j] = value
+        if estimate is not None and self.eps is not None:
+            for name, value in zip(_MODEL, estimate, strict=True):
+                self.model[f"{name}_hat"][j] = value
+
+    def arrays(self, ref: Reference, funnel: Funnel) -> dict[str, np.ndarray]:
+        """The run's arrays: logs plus reference, error e = x_d - x, funnel bounds and eps.
+
+        For controllers without their own eps, eps is the scenario funnel's transformation
+        of their error (NaN outside the funnel), for comparison.
+        """
+        m = ref.xd.shape[1]
+        e = ref.xd - self.state["x"]
+        lo, hi = funnel.bounds(ref.beta)
+        eps = self.eps if self.eps is not None else funnel.transform(e, ref.beta[:, None])
+        return {
+            "t": ref.t,
+            **self.state,
+            "xd": ref.xd,
+            "dxd": ref.dxd,
+            "e": e,
+            "bound_lo": np.repeat(lo[:, None], m, axis=1),
+            "bound_hi": np.repeat(hi[:, None], m, axis=1),
+            "eps": eps,
+            "t_model": ref.t[self.k_model],
+            **self.model,
+        }

@@ -1,0 +1,240 @@
+"""Tables of the reproduction report, built from run summaries (rendered as Markdown and HTML
+by :mod:`fttpnn_pin.report_render`, whose names are re-exported here).
+
+Every number in a table is formatted from a summary (``summary.json``) or a comparison of
+two runs, never typed in; cells use four significant digits (``{:.4g}``) so a reader, or a
+test, can parse them back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..sim.metrics import BAND
+from .measure import Claim, Summary, status, usable
+from .render import Table
+
+__all__ = [
+    "Comparison",
+    "claims_table",
+    "compare_metrics",
+    "convergence_table",
+    "fmt",
+    "metrics_table",
+    "period_table",
+    "scalar_metrics",
+]
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Two runs of one controller that differ in one numerical setting.
+
+    Attributes:
+        controller: controller name.
+        what: what differs, e.g. "plant substeps 2 vs 1".
+        run: the varied run's name; reference: the reference run's name.
+        max_dq: max |q_run - q_ref| over the common instants [rad]; None if one diverged.
+        changes: metric -> relative change |a - b| / |b| [-] (see :func:`compare_metrics`).
+        limits: (max |dq| [rad], max relative change [-]) the pair must meet, or None when
+            the comparison only reports how the metrics move.
+        dq_threshold: the |dq| [rad] whose first crossing is reported.
+        exceeds_from: first instant with |dq| > dq_threshold [s]; None if never.
+    """
+
+    controller: str
+    what: str
+    run: str
+    reference: str
+    max_dq: float | None
+    changes: dict[str, float] = field(default_factory=dict)
+    limits: tuple[float, float] | None = None
+    dq_threshold: float = 1e-6
+    exceeds_from: float | None = None
+
+
+def fmt(value: Any, never: str = "-") -> str:
+    """One cell: 4 significant digits; None as ``never``; ints as ints."""
+    if value is None:
+        return never
+    if isinstance(value, (bool, int)):
+        return str(int(value))
+    return f"{float(value):.4g}"
+
+
+def scalar_metrics(summary: Summary) -> dict[str, float | None]:
+    """The summary's metrics as flat scalars (per-joint lists become ``..._j1``, ``..._j2``).
+
+    Funnel violations appear as ``time_outside`` = samples x Ts [s]: a sample count doubles
+    when the period is halved although the error does the same.
+    """
+    out: dict[str, float | None] = {}
+    for key in (
+        "settling_time",
+        "max_abs_error_after_T",
+        "rms_error",
+        "rms_error_after_T",
+        "iae",
+        "peak_torque",
+    ):
+        out[key] = summary.get(key)
+    out["time_outside"] = summary["funnel_violations"] * summary["control_period"]
+    for key in ("peak_torque_per_joint", "rms_torque_per_joint"):
+        for j, v in enumerate(summary.get(key) or []):
+            out[f"{key.removesuffix('_per_joint')}_j{j + 1}"] = v
+    return out
+
+
+def compare_metrics(run: Summary, reference: Summary) -> dict[str, float]:
+    """Relative change of every scalar metric of ``run`` against ``reference`` [-].
+
+    |a - b| / |b|; 0 when both are equal (both None, i.e. never settled, included); inf when
+    exactly one is None or the reference is 0 and the run is not.
+    """
+    a_all, b_all = scalar_metrics(run), scalar_metrics(reference)
+    out = {}
+    for key, b in b_all.items():
+        a = a_all.get(key)
+        if a == b:
+            out[key] = 0.0
+        elif a is None or b is None or b == 0:
+            out[key] = math.inf
+        else:
+            out[key] = abs(a - b) / abs(b)
+    return out
+
+
+_METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("settling_time", "settle [s]"),
+    ("max_abs_error_after_T", "max|e| t>=T [m]"),
+    ("rms_error", "RMS e [m]"),
+    ("rms_error_after_T", "RMS e t>=T [m]"),
+    ("iae", "IAE [m s]"),
+    ("peak_torque", "peak tau [N m]"),
+    ("rms_torque_j1", "RMS tau1 [N m]"),
+    ("rms_torque_j2", "RMS tau2 [N m]"),
+    ("funnel_violations", "violations"),
+)
+
+
+def metrics_table(entries: Sequence[tuple[str, str, Summary | None]]) -> Table:
+    """Metrics of every run: rows of (run name, description, summary)."""
+    headers = ("run", "what", "status", *(h for _, h in _METRIC_COLUMNS), "first viol. [s]")
+    rows = []
+    for name, label, s in entries:
+        if not usable(s):
+            rows.append((name, label, status(s), *("-" for _ in _METRIC_COLUMNS), "-"))
+            continue
+        flat = {**scalar_metrics(s), "funnel_violations": s["funnel_violations"]}
+        cells = [
+            fmt(flat.get(k), "never" if k == "settling_time" else "-") for k, _ in _METRIC_COLUMNS
+        ]
+        rows.append((name, label, "ok", *cells, fmt(s.get("first_violation_time"))))
+    note = (
+        f"settle: first instant after which max_i |e_i| < {BAND:g} m for the rest of the run; "
+        "t>=T: from the preset time T on; violations: samples with e outside (13)."
+    )
+    return Table("Metrics of every run", headers, tuple(rows), note)
+
+
+def period_table(
+    cases: Sequence[tuple[str, str, float, int, str]], summaries: Mapping[str, Summary | None]
+) -> Table:
+    """Control-period study: rows (run, controller, Ts [s], substeps, reference run); every
+    metric with its relative change against the reference in parentheses."""
+    keys = (
+        "settling_time",
+        "max_abs_error_after_T",
+        "rms_error_after_T",
+        "iae",
+        "peak_torque",
+        "time_outside",
+    )
+    labels = {**dict(_METRIC_COLUMNS), "time_outside": "time outside funnel [s]"}
+    headers = ("run", "controller", "Ts [ms]", "substeps", "status", *(labels[k] for k in keys))
+    rows = []
+    for name, controller, ts, substeps, reference in cases:
+        s, ref = summaries.get(name), summaries.get(reference)
+        head = (name, controller, fmt(ts * 1e3), str(substeps), status(s))
+        if not usable(s):
+            rows.append((*head, *("-" for _ in keys)))
+            continue
+        flat = scalar_metrics(s)
+        change = compare_metrics(s, ref) if usable(ref) else {}
+        cells = []
+        for k in keys:
+            cell = fmt(flat[k], "never" if k == "settling_time" else "-")
+            if name != reference and k in change:
+                cell += f" ({_percent(change[k])})"
+            cells.append(cell)
+        rows.append((*head, *cells))
+    note = "In parentheses: relative change against the same controller at Ts = 0.05 ms, 1 substep."
+    return Table("Control period and plant integration", headers, tuple(rows), note)
+
+
+def _percent(change: float) -> str:
+    return "inf" if math.isinf(change) else f"{100 * change:.3g} %"
+
+
+def convergence_table(comparisons: Sequence[Comparison]) -> Table:
+    """Convergence checks: max |dq| and the largest relative metric change of each pair."""
+    threshold = comparisons[0].dq_threshold if comparisons else 1e-6
+    headers = (
+        "controller",
+        "comparison",
+        "max|dq| [rad]",
+        f"first |dq| > {threshold:g} at [s]",
+        "largest metric change",
+        "criterion",
+        "verdict",
+    )
+    rows = []
+    for c in comparisons:
+        if c.max_dq is None or not c.changes:
+            rows.append(
+                (c.controller, c.what, "-", "-", "-", _criterion(c), "not measured (diverged)")
+            )
+            continue
+        worst = max(c.changes, key=lambda k: c.changes[k])
+        verdict = "reported"
+        if c.limits is not None:
+            ok = c.max_dq < c.limits[0] and c.changes[worst] < c.limits[1]
+            verdict = "converged" if ok else "NOT converged"
+        rows.append(
+            (
+                c.controller,
+                c.what,
+                fmt(c.max_dq),
+                fmt(c.exceeds_from, "never"),
+                f"{_percent(c.changes[worst])} ({worst})",
+                _criterion(c),
+                verdict,
+            )
+        )
+    return Table(
+        "Convergence of the recorded trajectory",
+        headers,
+        tuple(rows),
+        "max|dq|: largest joint-angle difference over the instants both runs share; "
+        "metric change: the largest relative change of any metric of the summary.",
+    )
+
+
+def _criterion(c: Comparison) -> str:
+    if c.limits is None:
+        return "-"
+    return f"max|dq| < {c.limits[0]:g} rad, change < {100 * c.limits[1]:g} %"
+
+
+def claims_table(claims: Sequence[Claim]) -> Table:
+    """The claims table: claim, where in the paper, what was measured, verdict."""
+    rows = tuple((c.claim, c.where, c.measured, c.verdict) for c in claims)
+    return Table(
+        "The paper's claims, as measured",
+        ("claim", "paper", "measured", "verdict"),
+        rows,
+        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/claims.py.",
+    )

@@ -1,0 +1,53 @@
+"""``validate``'s checks: the paper's closed forms against Pinocchio, the properties any arm's
+model must have, their tolerances, one seeded session and its report."""
+
+from __future__ import annotations
+
+from .closed_forms import CLOSED_FORMS, WORKSPACE_FORMS, ClosedFormChecks
+from .properties import (
+    FD_JDOT_STEP,
+    FD_Q_STEP,
+    FD_T_STEP,
+    KinematicsFiniteDifferences,
+    WorkspaceModel,
+    WorkspaceProperties,
+)
+from .report import format_report
+from .session import (
+    DQ_RANGE,
+    MAX_COND,
+    Q_RANGE,
+    TAU_RANGE,
+    ParamRow,
+    ValidationReport,
+    validate_arm,
+)
+from .tolerances import ATOL, FD_ATOL, FD_RTOL, RTOL, CheckRow, Worst, amax, finite_or_none
+
+__all__ = [
+    "ATOL",
+    "CLOSED_FORMS",
+    "DQ_RANGE",
+    "FD_ATOL",
+    "FD_JDOT_STEP",
+    "FD_Q_STEP",
+    "FD_RTOL",
+    "FD_T_STEP",
+    "MAX_COND",
+    "Q_RANGE",
+    "RTOL",
+    "TAU_RANGE",
+    "WORKSPACE_FORMS",
+    "CheckRow",
+    "ClosedFormChecks",
+    "KinematicsFiniteDifferences",
+    "ParamRow",
+    "ValidationReport",
+    "WorkspaceModel",
+    "WorkspaceProperties",
+    "Worst",
+    "amax",
+    "finite_or_none",
+    "format_report",
+    "validate_arm",
+]

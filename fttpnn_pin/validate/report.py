@@ -1,0 +1,82 @@
+"""The validation report as the readable tables ``fttpnn-pin validate`` prints."""
+
+from __future__ import annotations
+
+import math
+
+from .session import DQ_RANGE, MAX_COND, TAU_RANGE, ValidationReport
+
+__all__ = ["format_report"]
+
+_SOURCES = {
+    "paper": "the paper's (--params paper)",
+    "urdf": "derived from the URDF (--params urdf)",
+}
+
+
+def _fmt(v: float) -> str:
+    return "-" if math.isnan(v) else f"{v:.3g}"
+
+
+def _header(report: ValidationReport) -> list[str]:
+    n = len(report.joints)
+    g = ", ".join(f"{v:g}" for v in report.gravity)
+    if report.analytic:
+        model = f"P, l1, l2, g: {_SOURCES.get(report.params_label, report.params_label)}"
+        skipped_for = "Hx, Cx, gx, Properties 1-2, (50) and IK(FK(q))"
+    else:
+        model = f"none: {_no_closed_form(n)}"
+        skipped_for = "Properties 1-2 and (50)"
+    return [
+        f"URDF        {report.urdf} (tip frame '{report.tip_frame}')",
+        f"joints      {', '.join(report.joints)}",
+        f"gravity     ({g}) m/s^2",
+        f"model       {model}",
+        f"states      {report.samples} (seed {report.seed}): q in [-pi, pi)^{n} rad, "
+        f"dq in [-{DQ_RANGE:g}, {DQ_RANGE:g})^{n} rad/s, tau in [-{TAU_RANGE:g}, "
+        f"{TAU_RANGE:g})^{n} N m",
+        f"skipped     {report.skipped} near-singular states (cond J > {MAX_COND:g}) for "
+        + skipped_for,
+    ]
+
+
+def _no_closed_form(n: int) -> str:
+    if n == 2:
+        return "no analytic comparison was asked for"
+    return f"no analytic comparison exists for {n} joints (the paper's is for 2, planar)"
+
+
+def format_report(report: ValidationReport) -> str:
+    """The report as the readable tables ``fttpnn-pin validate`` prints."""
+    lines = [
+        *_header(report),
+        "",
+        f"{'quantity':<44} {'max abs err':>12} {'max rel err':>12}  {'tolerance':<18} pass",
+    ]
+    for r in report.rows:
+        tol = f"{r.rtol:.0e} rel + {r.atol:.0e}" if r.rtol else "min eig > 0"
+        mark = "yes" if r.passed else "NO"
+        note = f"  {r.note}" if r.note else ""
+        lines.append(
+            f"{r.quantity:<44} {_fmt(r.max_abs):>12} {_fmt(r.max_rel):>12}  {tol:<18} {mark}{note}"
+        )
+    lines.append("")
+    if report.analytic:
+        lines.append(f"{'parameter':<10} {'paper':>12} {'from URDF':>12} {'rel diff':>10}")
+        for p in report.param_rows:
+            lines.append(f"{p.name:<10} {p.paper:>12.6g} {p.urdf:>12.6g} {p.rel_diff:>10.2g}")
+        lines.append("")
+        if report.gaps:
+            lines.append("what the analytic form cannot express in this URDF (failures):")
+            lines += [f"  - {gap}" for gap in report.gaps]
+        else:
+            lines.append("analytic-form gaps: none")
+    else:
+        lines += [
+            f"{_no_closed_form(len(report.joints))}: model-independent checks only",
+            "  (J and Jdot against finite differences of Pinocchio's own kinematics, Properties",
+            "  1-2 and (50) on Pinocchio's model; no P, l1, l2, g and no analytic-form gaps)",
+        ]
+    failed = sum(not r.passed for r in report.rows) + len(report.gaps)
+    lines.append("result: PASS" if report.passed else f"result: FAIL ({failed} failed)")
+    return "\n".join(lines)

@@ -1,0 +1,66 @@
+"""Figures for any arm and scenario (``simulate --plot``, ``compare --plot``).
+
+The paper's Figures 3-11 are :mod:`fttpnn_pin.plots` and :mod:`fttpnn_pin.plots_studies`;
+this module reuses them where they apply to any workspace dimension (per-axis tracking,
+torques, network estimates) and adds the tip's path in 3-D for 3-joint arms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from ..sim.results import Run
+from .paper import plot_axis, plot_estimates, plot_path, plot_torque
+from .style import LABELS, MAX_POINTS, PALETTE, save
+
+__all__ = ["plot_path_3d", "write_figures"]
+
+_AXIS_NAMES = "xyz"
+
+
+def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
+    """The tip's path in 3-D against the desired one, one line per controller."""
+    fig = Figure(figsize=(7, 6), layout="constrained")
+    ax = fig.add_subplot(projection="3d")
+    ref = next(iter(runs.values()))
+    rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", [0, 1, 2])]
+    ax.plot(*ref.xd.T, color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"])
+    for key, run in runs.items():
+        step = max(1, run.t.size // MAX_POINTS)
+        ax.plot(*run.x[::step].T, color=PALETTE.get(key, key), lw=1.1, label=LABELS.get(key, key))
+    ax.plot(*ref.x[0], "ko", ms=4, label="start $x(0)$")
+    ax.set(xlabel=f"{rows[0]} [m]", ylabel=f"{rows[1]} [m]", zlabel=f"{rows[2]} [m]")
+    ax.legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"tip path over {ref.t[-1]:.3g} s (world axes)")
+    return fig
+
+
+def write_figures(runs: Mapping[str, Run], out: str | Path) -> list[Path]:
+    """Write the figure set of one scenario's runs into ``out``; returns the paths.
+
+    Files: ``path.png`` (2-D plane or 3-D), ``axis_<i>.png`` per workspace coordinate
+    (trajectory and error with the funnel), ``torque.png``, and ``estimates.png`` when an
+    FTTP-NN run is among ``runs``.
+    """
+    folder = Path(out)
+    ref = next(iter(runs.values()))
+    name = ref.meta.get("scenario", {}).get("name", "")
+    rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", range(ref.x.shape[1]))]
+    m = ref.x.shape[1]
+    path = (
+        plot_path(runs, title=f"{name}: tip path in the world {rows[0]}-{rows[1]} plane")
+        if m == 2
+        else plot_path_3d(runs)
+    )
+    written = [save(path, folder / "path.png")]
+    for i in range(m):
+        title = f"{name}: $x_{i + 1}$ (world {rows[i]}) and its error against the funnel"
+        written.append(save(plot_axis(runs, i, title=title), folder / f"axis_{i + 1}.png"))
+    written.append(save(plot_torque(runs, title=f"{name}: joint torques"), folder / "torque.png"))
+    if "fttpnn" in runs and "Hx_hat" in runs["fttpnn"]:
+        title = f"{name}: FTTP-NN estimates of $H_x$, $C_x$, $g_x$ vs. Pinocchio's true values"
+        written.append(save(plot_estimates(runs["fttpnn"], title=title), folder / "estimates.png"))
+    return written

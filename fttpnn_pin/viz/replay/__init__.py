@@ -1,0 +1,28 @@
+"""Replay a saved run in meshcat: the plan (frames, camera), the scene, the loopback server,
+and live or HTML playback."""
+
+from __future__ import annotations
+
+from .plan import ReplayPlan, load_run_arm, plan_replay
+from .play import LiveReplay, check_rates, play_live, write_html_replay
+from .scene import BACKGROUND_RGB, StaticWindow, build_scene, make_animation, show_frame
+from .server import LOOPBACK, MeshcatServer, start_server, stop_server
+
+__all__ = [
+    "BACKGROUND_RGB",
+    "LOOPBACK",
+    "LiveReplay",
+    "MeshcatServer",
+    "ReplayPlan",
+    "StaticWindow",
+    "build_scene",
+    "check_rates",
+    "load_run_arm",
+    "make_animation",
+    "plan_replay",
+    "play_live",
+    "show_frame",
+    "start_server",
+    "stop_server",
+    "write_html_replay",
+]

@@ -1,0 +1,211 @@
+"""What a replay shows, computed from a saved run: frames, paths, funnel boxes, camera.
+
+Frames are sampled at ``fps`` frames per second of replay time; replay time is run time
+divided by ``speed``; each frame shows the run sample nearest its run time, and the last
+frame always shows the last sample.
+
+Workspace points (rows ``arm.rows`` of world positions) are put back in 3-D with the tip's
+remaining world coordinate(s) at the first sample, so xd and the trail lie in the arm's
+plane. The funnel is the set of tip positions the bounds allow at the current target:
+xd - bound_hi < x < xd - bound_lo (a rectangle for a planar arm, a box for a 3-D one).
+The camera looks at the plane of motion head-on, up against gravity, with the arm's whole
+sweep (its visual geometry's bounding boxes), the trail and the desired path in view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ...errors import RunFileError
+from ...model.arm import Arm
+from ...sim.results import Run
+
+__all__ = ["ReplayPlan", "load_run_arm", "plan_replay"]
+
+_FOV_DEG = 75.0  # meshcat's default PerspectiveCamera
+_ASPECT = 4.0 / 3.0
+
+
+@dataclass(frozen=True, eq=False)
+class ReplayPlan:
+    """What a replay draws, computed once from the run.
+
+    Attributes:
+        arm: the run's arm, visual geometry loaded.
+        play_time: (K,) time of each frame in the replay [s] (run time / speed).
+        index: (K,) run sample shown at each frame.
+        q: (K, n) joint angles at each frame [rad].
+        tip: (N, 3) recorded tip position x in world coordinates [m].
+        desired: (P, 3) desired path xd in world coordinates [m] (finite samples only).
+        funnel_center: (K, 3) centre of the allowed tip box [m], or None when the run's
+            bounds are not finite positive widths.
+        funnel_scale: (K, 3) its widths along world axes [m] (1 off the workspace rows).
+        camera_rotation: 4x4 transform of meshcat's ``/Cameras/default`` node.
+        camera_distance: distance of the camera from the scene centre [m].
+        center: world point put at the viewer's origin [m].
+        truncated_at: run time [s] of the first non-finite sample, if the run has one.
+    """
+
+    arm: Arm
+    play_time: np.ndarray
+    index: np.ndarray
+    q: np.ndarray
+    tip: np.ndarray
+    desired: np.ndarray
+    funnel_center: np.ndarray | None
+    funnel_scale: np.ndarray | None
+    camera_rotation: np.ndarray
+    camera_distance: float
+    center: np.ndarray
+    truncated_at: float | None = None
+
+    @property
+    def frames(self) -> int:
+        """Number of frames K."""
+        return int(self.index.size)
+
+
+def load_run_arm(run: Run) -> Arm:
+    """Load the arm a run was made with, visual geometry included, from its meta.
+
+    The simulator's :func:`~fttpnn_pin.arm_config.arm_from_meta` reads ``urdf``, ``gravity``
+    and the scenario's arm table (tip frame and offset, kept and locked joints).
+
+    Raises:
+        RunFileError: the URDF is gone, no longer loads, or does not fit the run's
+            workspace rows and array shapes.
+    """
+    from ...scenario.resolve import arm_from_meta
+
+    if not isinstance(run.meta.get("scenario", {}), dict):
+        raise RunFileError("the run's meta has no scenario table; it was not written by fttpnn-pin")
+    arm = arm_from_meta(run.meta, with_visuals=True)
+    rows = run.meta.get("workspace_rows")
+    if rows is not None and tuple(int(r) for r in rows) != arm.rows:
+        raise RunFileError(f"{arm.urdf_path} moves in rows {arm.rows}, but the run used {rows}")
+    if np.shape(run.q)[1:] != (arm.n,) or np.shape(run.x)[1:] != (arm.m,):
+        raise RunFileError(f"the run's q/x shapes do not fit {arm.urdf_path} ({arm.n} joints)")
+    return arm
+
+
+def _frame_samples(t: np.ndarray, fps: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
+    rel = t - t[0]
+    span = float(rel[-1])
+    play = np.arange(int(np.floor(span / speed * fps + 1e-9)) + 1) / fps
+    if play[-1] * speed < span - 1e-9:
+        play = np.append(play, span / speed)  # always end on the last sample
+    target = play * speed
+    after = np.searchsorted(rel, target).clip(0, rel.size - 1)
+    before = (after - 1).clip(0)
+    closer = np.abs(rel[before] - target) <= np.abs(rel[after] - target)
+    return play, np.where(closer, before, after)
+
+
+def _camera(points: np.ndarray, arm: Arm) -> tuple[np.ndarray, float, np.ndarray]:
+    """Look at the plane of motion head-on, up against gravity, everything in view."""
+    rows = list(arm.rows)
+    up_hint = -arm.gravity
+    if arm.m == 2:
+        back = np.zeros(3)
+        back[next(i for i in range(3) if i not in rows)] = 1.0
+    else:  # a 3-D arm: an oblique view from the front right, slightly above
+        back = np.array([1.0, -0.8, 0.6])
+    up = up_hint - up_hint @ back / (back @ back) * back
+    if np.linalg.norm(up) < 1e-9 * max(1.0, float(np.linalg.norm(up_hint))):
+        up = np.eye(3)[rows[-1]]
+        up = up - up @ back / (back @ back) * back
+    back = back / np.linalg.norm(back)
+    up = up / np.linalg.norm(up)
+    basis = np.column_stack([np.cross(up, back), up, back])
+    local = points @ basis
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    center = basis @ ((lo + hi) / 2)
+    half = np.maximum((hi - lo) / 2, 0.05)
+    tan = np.tan(np.radians(_FOV_DEG) / 2)
+    distance = 1.25 * max(half[1] / tan, half[0] / (tan * _ASPECT)) + half[2]
+    # meshcat puts the camera under "rotated" = Rx(+90 deg) of "/Cameras/default".
+    rot_x = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+    transform = np.eye(4)
+    transform[:3, :3] = basis @ rot_x.T
+    return transform, float(distance), center
+
+
+def _geometry_corners(arm: Arm, qs: np.ndarray) -> np.ndarray:
+    """World corners of every visual's bounding box (and joint origins) over the frames."""
+    model, geoms = arm.model, arm.visual_model
+    assert geoms is not None, "the replay loads the arm with its visuals"
+    data, gdata = model.createData(), geoms.createData()
+    boxes = []
+    for obj in geoms.geometryObjects:
+        obj.geometry.computeLocalAABB()
+        box = obj.geometry.aabb_local
+        span = np.array([box.min_, box.max_])  # coal's meshes are loaded already scaled
+        boxes.append(np.array(np.meshgrid(*span.T, indexing="ij")).reshape(3, -1))
+    out: list[np.ndarray] = []
+    for qk in qs[:: max(1, len(qs) // 200)]:  # 200 poses bound the sweep well enough
+        pin.forwardKinematics(model, data, qk)
+        pin.updateGeometryPlacements(model, data, geoms, gdata)
+        out.extend(m.translation.copy() for m in data.oMi)
+        for placement, corners in zip(gdata.oMg, boxes, strict=True):
+            out.extend((placement.rotation @ corners).T + placement.translation)
+    return np.array(out)
+
+
+def plan_replay(run: Run, fps: float = 30.0, speed: float = 1.0) -> ReplayPlan:
+    """Compute the frames and geometry of a replay.
+
+    Args:
+        run: the recorded run.
+        fps: frames per second of the replay (wall-clock).
+        speed: replay speed; 2 plays the run in half its duration.
+
+    Raises:
+        RunFileError: URDF gone, arrays that do not fit the arm, no finite sample.
+    """
+    arm = load_run_arm(run)
+    t, q, x = (np.asarray(run[k], dtype=float) for k in ("t", "q", "x"))
+    finite = np.isfinite(t) & np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(x), axis=1)
+    bad = np.flatnonzero(~finite)
+    stop = int(bad[0]) if bad.size else t.size
+    if stop == 0:
+        raise RunFileError("the run has no finite sample to replay")
+    t, q, x = t[:stop], q[:stop], x[:stop]
+    play, index = _frame_samples(t, fps, speed)
+
+    data = arm.new_data()
+    pin.framesForwardKinematics(arm.model, data, q[0])
+    offset = data.oMf[arm.tip_frame_id].translation.copy()
+    rows = list(arm.rows)
+
+    def embed(points: np.ndarray, base: np.ndarray = offset) -> np.ndarray:
+        out = np.tile(base, (len(points), 1))
+        out[:, rows] = points
+        return out
+
+    xd = np.asarray(run.xd, dtype=float)
+    desired = embed(xd[np.all(np.isfinite(xd), axis=1)])
+    lo, hi = (np.asarray(run[k], dtype=float)[:stop][index] for k in ("bound_lo", "bound_hi"))
+    width = hi - lo
+    center = scale = None
+    if np.all(np.isfinite(width)) and np.all(width > 0):
+        center = embed(xd[:stop][index] - (hi + lo) / 2)
+        scale = embed(width, np.ones(3))
+    points = np.vstack([_geometry_corners(arm, q[index]), embed(x), desired])
+    camera, distance, middle = _camera(points, arm)
+    return ReplayPlan(
+        arm=arm,
+        play_time=play,
+        index=index,
+        q=q[index],
+        tip=embed(x),
+        desired=desired,
+        funnel_center=center,
+        funnel_scale=scale,
+        camera_rotation=camera,
+        camera_distance=distance,
+        center=middle,
+        truncated_at=float(np.asarray(run.t)[stop]) if stop < np.size(run.t) else None,
+    )

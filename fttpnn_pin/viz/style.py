@@ -1,0 +1,188 @@
+"""What every figure shares: one colour and label per controller, the time windows, thinning,
+the funnel and line drawing, and :func:`save`.
+
+Figures are built on :class:`matplotlib.figure.Figure` objects, never through pyplot, so
+nothing here selects a backend, opens a window or changes a global setting: importing the
+package in a notebook leaves its backend and rcParams as they were. The one setting the
+package's files need (:data:`SVG_HASH_SALT`) applies inside :func:`save`, with ``rc_context``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from ..control.registry import COMPARED, REGISTRY
+from ..files import atomic_write
+from ..sim.results import Run
+
+__all__ = [
+    "LABELS",
+    "MAX_POINTS",
+    "PALETTE",
+    "SVG_HASH_SALT",
+    "Span",
+    "abs_error_axes",
+    "draw_funnel",
+    "draw_line",
+    "line_width",
+    "present",
+    "save",
+    "spans",
+    "start_span",
+    "thin",
+    "window",
+    "zero_line",
+]
+
+SVG_HASH_SALT = "fttpnn-pin"
+"""The ``svg.hashsalt`` rcParam in force while a figure is written: a fixed salt keeps SVG
+element ids the same on every run (deterministic files)."""
+
+PALETTE: dict[str, str] = {
+    **{name: info.colour for name, info in REGISTRY.items()},
+    "desired": "#000000",
+    "funnel": "#d62728",
+}
+LABELS: dict[str, str] = {
+    **{name: info.label for name, info in REGISTRY.items()},
+    "desired": "desired $x_d$",
+    "funnel": r"preset bounds $\pm\eta\beta(t)$",
+}
+
+MAX_POINTS = 4000
+"""Samples per drawn line, about (see :func:`thin`): figure resolution, not the run's."""
+Span = tuple[float, float]
+
+
+def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
+    """Write ``fig`` as PNG (or by suffix) with no version or date stamped in the file.
+
+    The file is written whole or not at all (:func:`fttpnn_pin.files.atomic_write`), with
+    :data:`SVG_HASH_SALT` in force.
+
+    Args:
+        fig: the figure.
+        path: the file; its folder is created.
+        dpi: resolution [dots per inch].
+
+    Returns:
+        the path written.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    metadata = {"Software": None} if out.suffix == ".png" else None
+    with matplotlib.rc_context({"svg.hashsalt": SVG_HASH_SALT}):
+        atomic_write(
+            out,
+            lambda fh: fig.savefig(
+                fh, format=out.suffix.lstrip(".") or "png", dpi=dpi, metadata=metadata
+            ),
+        )
+    return out
+
+
+def thin(t: np.ndarray, y: np.ndarray, points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Reduce a long series to about ``2 points`` samples keeping each bucket's min and max.
+
+    A stride would skip the millisecond torque spikes; the min/max envelope keeps them and
+    draws the same picture as the full series at figure resolution.
+    """
+    if t.size <= 2 * points or np.isnan(y).any():
+        step = max(1, t.size // (2 * points))
+        return t[::step], y[::step]
+    k = t.size // points
+    m = k * points
+    tb, yb = t[:m].reshape(points, k), y[:m].reshape(points, k)
+    lo, hi = yb.argmin(axis=1), yb.argmax(axis=1)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    rows = np.arange(points)
+    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
+    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
+    return np.concatenate([tt, t[m:]]), np.concatenate([yy, y[m:]])
+
+
+def spans(run: Run) -> tuple[Span, Span]:
+    """(transient, steady) time windows [s]: [0, 1.2 T] and [T, end] (the last half of a run
+    shorter than T)."""
+    T, end = float(run.meta["scenario"]["funnel"]["T"]), float(run.t[-1])
+    steady = (T, end) if end > T else (0.5 * end, end)
+    return (0.0, min(1.2 * T, end)), steady
+
+
+def start_span(run: Run) -> Span:
+    """The first 0.1 s [s], where FTTP-NN's start (tens of m/s, ~6e4 N m) happens."""
+    return 0.0, min(0.1, float(run.t[-1]))
+
+
+def window(t: np.ndarray, span: Span) -> np.ndarray:
+    return (t >= span[0]) & (t <= span[1])
+
+
+def line_width(key: str) -> float:
+    # CTC is a reference, not a contender: thinner, so it does not hide the compared three.
+    return 0.8 if key == "ctc" else 1.3
+
+
+def draw_line(
+    ax: Axes,
+    t: np.ndarray,
+    y: np.ndarray,
+    key: str,
+    span: Span | None = None,
+    label: str | None = None,
+    **kw: Any,
+) -> None:
+    """Plot y(t) of controller ``key`` (or a colour) in its colour, optionally within ``span``."""
+    sel = slice(None) if span is None else window(t, span)
+    tt, yy = thin(t[sel], y[sel])
+    kw.setdefault("lw", line_width(key))
+    ax.plot(tt, yy, color=PALETTE.get(key, key), label=label or LABELS.get(key, key), **kw)
+
+
+def draw_funnel(
+    ax: Axes,
+    run: Run,
+    axis: int,
+    span: Span | None = None,
+    absolute: bool = False,
+    color: str | None = None,
+    label: str | None = None,
+) -> None:
+    """Draw the bounds (13) of ``run`` on ``axis``; ``absolute``: the bound on |e_i|."""
+    sel = slice(None) if span is None else window(run.t, span)
+    t, lo, hi = run.t[sel], run.bound_lo[sel, axis], run.bound_hi[sel, axis]
+    color = color or PALETTE["funnel"]
+    label = LABELS["funnel"] if label is None else label
+    sides = (np.minimum(-lo, hi),) if absolute else (hi, lo)
+    for k, side in enumerate(sides):
+        ax.plot(*thin(t, side), color=color, ls="--", lw=1.0, label=label if k == 0 else None)
+
+
+def zero_line(ax: Axes) -> None:
+    """A light horizontal line at 0: which side of zero an error or torque is on."""
+    ax.axhline(0.0, color="0.6", lw=0.6)
+
+
+def abs_error_axes(ax: Axes, i: int, title: str, bound: float) -> None:
+    """Dress a panel of |e_i| over the whole run: log scale, labels, and a floor.
+
+    Args:
+        ax: the panel.
+        i: the workspace coordinate, from 1.
+        title: the panel's title.
+        bound: the smallest bound drawn in it [m]; the axis ends three decades under it,
+            else an error that starts at exactly 0 (e_2(0) = 0) stretches it to 1e-16.
+    """
+    ax.set(yscale="log", xlabel="t [s]", ylabel=f"$|e_{i}|$ [m] (log)", title=title)
+    ax.set_ylim(bottom=1e-3 * bound)
+
+
+def present(runs: Mapping[str, Run], keys: tuple[str, ...] = COMPARED) -> list[str]:
+    return [k for k in keys if k in runs]
