@@ -57,7 +57,7 @@ class PidController(_Baseline):
         J: np.ndarray,
         Jdot: np.ndarray,
     ) -> np.ndarray:
-        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.controllers.base.Controller`)."""
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
         ref, g = self._ref, self.gains
         e = ref.xd[k] - x
         de = ref.dxd[k] - dx
@@ -84,7 +84,7 @@ class RobustController(_Baseline):
         J: np.ndarray,
         Jdot: np.ndarray,
     ) -> np.ndarray:
-        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.controllers.base.Controller`)."""
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
         ref, g = self._ref, self.gains
         r = (ref.dxd[k] - dx) + g.Lambda * (ref.xd[k] - x)
         return J.T @ (g.K * r + g.Es * np.sign(r))
@@ -111,7 +111,7 @@ class ComputedTorqueController(_Baseline):
         J: np.ndarray,
         Jdot: np.ndarray,
     ) -> np.ndarray:
-        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.controllers.base.Controller`)."""
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
         ref, g = self._ref, self.gains
         ddx_cmd = ref.ddxd[k] + g.kd * (ref.dxd[k] - dx) + g.kp * (ref.xd[k] - x)
         ddq = np.linalg.solve(J, ddx_cmd - Jdot @ dq)

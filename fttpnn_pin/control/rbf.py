@@ -10,7 +10,7 @@ the same number on every input (Section 4: c = [-1.5 ... 1.5], b = 10):
 so the GL products {Theta}^T . {Xi(phi)} reduce to contractions Theta[k, j, :] . s(phi).
 
 The functions are compiled with numba: the controller calls them 20 000 times a simulated
-second, where numpy's per-call overhead on 2 x 2 arrays would dominate (bench/README).
+second, where numpy's per-call overhead on 2 x 2 arrays would dominate (bench/run.py).
 """
 
 from __future__ import annotations

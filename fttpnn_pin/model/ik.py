@@ -1,6 +1,6 @@
 """Numerical inverse kinematics on Pinocchio: the initial joint state from a workspace point.
 
-The closed-form IK of eqs. (4)-(5) is in :mod:`fttpnn_pin.analytic` for the paper's arm;
+The closed-form IK of eqs. (4)-(5) is in :mod:`fttpnn_pin.model.analytic` for the paper's arm;
 this Newton iteration works for any arm with a square workspace Jacobian, and converges to
 the branch (elbow) nearest its starting guess.
 """

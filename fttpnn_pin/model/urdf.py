@@ -2,7 +2,7 @@
 
 Parsing (with visual geometry and ``package://`` paths resolved against the installed
 example-robot-data), the joint checks, locking joints (``pinocchio.buildReducedModel``), an
-offset tip frame, and the plane of motion. :func:`fttpnn_pin.arm.load_arm` composes these.
+offset tip frame, and the plane of motion. :func:`fttpnn_pin.model.arm.load_arm` composes these.
 """
 
 from __future__ import annotations

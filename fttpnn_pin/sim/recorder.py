@@ -13,7 +13,7 @@ _MODEL = ("Hx", "Cx", "gx")
 
 
 class Recorder:
-    """Preallocated logs of a run (layout: :mod:`fttpnn_pin.results`).
+    """Preallocated logs of a run (layout: :mod:`fttpnn_pin.sim.results`).
 
     Args:
         rows: control instants, N.

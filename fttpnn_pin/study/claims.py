@@ -20,9 +20,9 @@ Rules that the paper leaves to the reader, decided here once:
   member that diverged makes it "partly" at best.
 
 The rows, verdict words and the numbers these rules read beyond the metrics (torque fall
-time and crest factor, velocity error after T, ...) are :mod:`fttpnn_pin.claims_measure`
+time and crest factor, velocity error after T, ...) are :mod:`fttpnn_pin.study.measure`
 (which holds ``TORQUE_FACTOR``, next to the fall-time measurement that uses it); the sweep
-rule is :mod:`fttpnn_pin.claims_sweep`. Their public names are re-exported here.
+rule is :mod:`fttpnn_pin.study.sweep`. Their public names are re-exported here.
 """
 
 from __future__ import annotations

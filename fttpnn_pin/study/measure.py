@@ -1,10 +1,10 @@
 """What the claims are made of: the :class:`Claim` row and its verdict words, the numbers a
-run is reduced to beyond :func:`fttpnn_pin.metrics.summarize` (:func:`reduce_run`, saved as
+run is reduced to beyond :func:`fttpnn_pin.sim.metrics.summarize` (:func:`reduce_run`, saved as
 the summary's ``extra``), and reading a summary back.
 
 A summary is ``summary.json`` of one run. It may be missing (None) or carry ``diverged`` =
 {time, step, reason} instead of metrics; :func:`usable` and :func:`status` say which, for the
-claims (:mod:`fttpnn_pin.claims`), the report's tables and the progress lines alike.
+claims (:mod:`fttpnn_pin.study.claims`), the report's tables and the progress lines alike.
 """
 
 from __future__ import annotations

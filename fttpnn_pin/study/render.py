@@ -1,6 +1,6 @@
 """The reproduction report as Markdown and HTML, and its tables spliced into a document.
 
-A :class:`Table` holds cells that are already text (:mod:`fttpnn_pin.report` builds them
+A :class:`Table` holds cells that are already text (:mod:`fttpnn_pin.study.report` builds them
 from run summaries); this module only lays them out: :func:`to_markdown`, :func:`to_html`,
 the whole page (:func:`render`), and the block between :data:`BEGIN` and :data:`END` of a
 hand-written document such as docs/reproduction.md (:func:`generated_block`,

@@ -1,5 +1,5 @@
 """Tables of the reproduction report, built from run summaries (rendered as Markdown and HTML
-by :mod:`fttpnn_pin.report_render`, whose names are re-exported here).
+by :mod:`fttpnn_pin.study.render`, whose names are re-exported here).
 
 Every number in a table is formatted from a summary (``summary.json``) or a comparison of
 two runs, never typed in; cells use four significant digits (``{:.4g}``) so a reader, or a
@@ -236,5 +236,5 @@ def claims_table(claims: Sequence[Claim]) -> Table:
         "The paper's claims, as measured",
         ("claim", "paper", "measured", "verdict"),
         rows,
-        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/claims.py.",
+        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/study/claims.py.",
     )

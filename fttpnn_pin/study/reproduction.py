@@ -1,13 +1,13 @@
 """``fttpnn-pin reproduce``: every simulation of the paper's Section 4, its figures and report.
 
-The runs are data (:func:`~fttpnn_pin.reproduce_plan.paper_plan`): the four controllers on
+The runs are data (:func:`~fttpnn_pin.study.plan.paper_plan`): the four controllers on
 the paper's scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T
 (Figures 10-11), and the control-period study (FTTP-NN and PID at half and double the period,
-and with twice the plant substeps). :func:`fttpnn_pin.batch.execute` runs them, in parallel
+and with twice the plant substeps). :func:`fttpnn_pin.study.execute.execute` runs them, in parallel
 with ``--jobs``, into ``runs/<name>/``; the files do not depend on the number of workers. A
 run that diverges is a result (reported as "diverged at t = ... s (reason)"), not a crash.
-Then come the convergence comparisons (:mod:`fttpnn_pin.reproduce_studies`), the claims
-(:mod:`fttpnn_pin.claims`), Figures 3-11 (:mod:`fttpnn_pin.plots`), the HTML replay of the
+Then come the convergence comparisons (:mod:`fttpnn_pin.study.convergence`), the claims
+(:mod:`fttpnn_pin.study.claims`), Figures 3-11 (:mod:`fttpnn_pin.viz.paper`), the HTML replay of the
 FTTP-NN run, and ``report.md`` / ``report.html``. This module is the glue and the command
 line; the plan's and the studies' public names are re-exported here.
 """

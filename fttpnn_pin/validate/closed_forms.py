@@ -3,7 +3,7 @@
 Eqs. (1)-(2), (57)-(58), (54)-(56) against Pinocchio's x, J, Jdot, H, C, g at every
 state; (51)-(53) built from them against Pinocchio's Hx, Cx, gx at regular states; and the
 inverse kinematics (3)-(5) through Pinocchio's forward kinematics, both elbows. Used by
-:func:`fttpnn_pin.checks.validate_arm`.
+:func:`fttpnn_pin.validate.session.validate_arm`.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Properties 1 (Hx symmetric positive definite) and 2 (dHx - 2Cx skew, with dHx by
 difference along the motion), and eq. (50) on Pinocchio's own motion, for each workspace
 model given (Pinocchio's, and the paper's when it applies); and, for an arm the paper has
 no closed form for, Pinocchio's J and Jdot against finite differences of its own
-kinematics. Used by :func:`fttpnn_pin.checks.validate_arm`.
+kinematics. Used by :func:`fttpnn_pin.validate.session.validate_arm`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ __all__ = [
 WorkspaceModel = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 """(q [rad], dq [rad/s]) -> (Hx [kg], Cx [kg/s], gx [N]) of one workspace model."""
 
-# Steps of the fourth-order central stencils (error measured in fttpnn_pin.comparison):
+# Steps of the fourth-order central stencils (error measured in fttpnn_pin.validate.tolerances):
 # along q(t) = q + t dq for dHx and Jdot, and along each joint for J = dx/dq.
 FD_T_STEP = 1e-5  # [s], Property 2's dHx
 FD_JDOT_STEP = 1e-4  # [s], Jdot: J is cheaper to get right than Hx, so a longer step

@@ -5,11 +5,11 @@ At seeded random states, drawn uniformly as q in [-pi, pi)^n [rad], dq in [-3, 3
 
 - with the paper's closed forms (a planar 2-joint arm and lumped parameters P, l1, l2, g):
   (1)-(5), (54)-(58) and the workspace model (51)-(53) built from them against Pinocchio
-  (:mod:`fttpnn_pin.closed_form_checks`), and anything the paper's form cannot express
-  (:func:`fttpnn_pin.params.analytic_form_gaps`) as a failure too: the sampled
+  (:mod:`fttpnn_pin.validate.closed_forms`), and anything the paper's form cannot express
+  (:func:`fttpnn_pin.model.params.analytic_form_gaps`) as a failure too: the sampled
   comparisons cannot see joint damping, for instance;
 - always: Properties 1-2 and eq. (50) on Pinocchio's own motion (aba)
-  (:mod:`fttpnn_pin.property_checks`), for the paper's and Pinocchio's workspace model;
+  (:mod:`fttpnn_pin.validate.properties`), for the paper's and Pinocchio's workspace model;
 - without closed forms (any arm, e.g. 3 joints, which the paper has none for): Pinocchio's
   J and Jdot against finite differences of its own kinematics instead.
 """

@@ -29,7 +29,7 @@ __all__ = [
 # entries that vanish (C at dq = 0, g with no in-plane gravity).
 RTOL = 1e-9
 ATOL = 1e-12
-# Finite-difference checks use fourth-order central stencils (fttpnn_pin.property_checks):
+# Finite-difference checks use fourth-order central stencils (fttpnn_pin.validate.properties):
 # Property 2's dHx along q + t dq, whose truncation error grows like cond(J)^5 h^4 and
 # rounding like 1e-16 / h (at h = 1e-5 s both stay near 1e-9 relative over cond(J) <= 100),
 # and, for an arm with no closed form, J = dx/dq and Jdot. Measured at 3000 seeded states

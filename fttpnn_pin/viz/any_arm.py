@@ -1,6 +1,6 @@
 """Figures for any arm and scenario (``simulate --plot``, ``compare --plot``).
 
-The paper's Figures 3-11 are :mod:`fttpnn_pin.plots` and :mod:`fttpnn_pin.plots_studies`;
+The paper's Figures 3-11 are :mod:`fttpnn_pin.viz.paper` and :mod:`fttpnn_pin.viz.studies`;
 this module reuses them where they apply to any workspace dimension (per-axis tracking,
 torques, network estimates) and adds the tip's path in 3-D for 3-joint arms.
 """

@@ -1,8 +1,8 @@
 """Figures 3-8 of the paper's Section 4, drawn from recorded runs (Figures 9-11:
-:mod:`fttpnn_pin.plots_studies`; the shared colours, windows and drawing helpers:
-:mod:`fttpnn_pin.plots_style`, whose public names are re-exported here).
+:mod:`fttpnn_pin.viz.studies`; the shared colours, windows and drawing helpers:
+:mod:`fttpnn_pin.viz.style`, whose public names are re-exported here).
 
-Every function takes :class:`~fttpnn_pin.results.Run` objects, keyed by controller name
+Every function takes :class:`~fttpnn_pin.sim.results.Run` objects, keyed by controller name
 where several are compared, and returns a Matplotlib Figure; :func:`save` writes it. Nothing
 here opens a window: the Agg backend is selected on import and ``plt.show`` is never called.
 Each controller has one colour in every figure (:data:`PALETTE`). Where the interesting part

@@ -1,8 +1,8 @@
 """Figures 9-11 of the paper's Section 4: errors against the preset bounds, the transformed
 error, and the FTTP-NN error under different preset boundaries eta and preset times T.
 
-Same conventions as :mod:`fttpnn_pin.plots` (palette, thinning and :func:`save` come from
-:mod:`fttpnn_pin.plots_style`): functions take runs, return a Figure, never open a window.
+Same conventions as :mod:`fttpnn_pin.viz.paper` (palette, thinning and :func:`save` come from
+:mod:`fttpnn_pin.viz.style`): functions take runs, return a Figure, never open a window.
 """
 
 from __future__ import annotations

@@ -71,7 +71,7 @@ class ReplayPlan:
 def load_run_arm(run: Run) -> Arm:
     """Load the arm a run was made with, visual geometry included, from its meta.
 
-    The simulator's :func:`~fttpnn_pin.arm_config.arm_from_meta` reads ``urdf``, ``gravity``
+    The simulator's :func:`~fttpnn_pin.scenario.resolve.arm_from_meta` reads ``urdf``, ``gravity``
     and the scenario's arm table (tip frame and offset, kept and locked joints).
 
     Raises:

@@ -5,7 +5,7 @@ the run once at real time x ``--speed`` and exits (``--hold S`` keeps the last p
 S more seconds). ``--html FILE`` instead writes a single self-contained page (meshcat's
 static export with the run as an animation, ``--fps`` frames per second) that plays
 offline from a file:// URL. Both draw the arm's URDF visuals, the desired path xd, the
-tip's trail and the funnel box around the current target (see :mod:`fttpnn_pin.scene`).
+tip's trail and the funnel box around the current target (see :mod:`fttpnn_pin.viz.replay.scene`).
 """
 
 from __future__ import annotations

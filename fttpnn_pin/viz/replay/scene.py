@@ -1,6 +1,6 @@
 """The meshcat scene of a replayed run: the arm, the desired path, the tip's trail, the funnel.
 
-:func:`build_scene` sends the static part of a :class:`~fttpnn_pin.replay_plan.ReplayPlan`
+:func:`build_scene` sends the static part of a :class:`~fttpnn_pin.viz.replay.plan.ReplayPlan`
 to any ``meshcat.Visualizer``; :func:`show_frame` poses one frame live, and
 :func:`make_animation` records every frame as a meshcat animation for the static page.
 :class:`StaticWindow` lets a ``meshcat.Visualizer`` export that page without a server.

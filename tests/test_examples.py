@@ -1,0 +1,79 @@
+"""Every script of examples/ runs headless, in a fresh process, and does what it says."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fttpnn_pin import CONTROLLERS, load_run
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _run(script: str, *args: str, cwd: Path) -> str:
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / script), *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def test_every_example_is_tested() -> None:
+    scripts = {p.name for p in EXAMPLES.glob("*.py")}
+    tested = {"check_my_urdf.py", "run_and_plot.py", "compare_controllers.py", "replay_page.py"}
+    assert scripts == tested
+
+
+def test_check_my_urdf_passes_the_double_pendulum(tmp_path: Path) -> None:
+    out = _run("check_my_urdf.py", "--samples", "50", cwd=tmp_path)
+    assert "double_pendulum.urdf: 2 joints" in out
+    assert out.rstrip().endswith("result: PASS")
+
+
+def test_check_my_urdf_reports_a_three_joint_arm(tmp_path: Path, spatial_3r_urdf: Path) -> None:
+    out = _run("check_my_urdf.py", str(spatial_3r_urdf), "--samples", "30", cwd=tmp_path)
+    assert "3 joints" in out and "model-independent checks only" in out
+
+
+def test_run_and_plot_writes_its_figures_and_run(tmp_path: Path) -> None:
+    out = _run("run_and_plot.py", "--duration", "0.2", "--out", "fig", cwd=tmp_path)
+    assert "funnel violations: 0" in out
+    for kind in ("path", "axis", "torque"):
+        png = tmp_path / "fig" / f"{kind}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    run = load_run(tmp_path / "fig")
+    assert run.controller == "fttpnn" and run.t[-1] == pytest.approx(0.2)
+
+
+def test_compare_controllers_prints_one_row_each(tmp_path: Path) -> None:
+    out = _run("compare_controllers.py", "--duration", "0.1", cwd=tmp_path)
+    rows = [line.split()[0] for line in out.splitlines()[1:]]
+    assert rows == list(CONTROLLERS)
+
+
+def test_compare_controllers_reports_a_divergence_as_a_row(tmp_path: Path) -> None:
+    out = _run(
+        "compare_controllers.py",
+        "--duration",
+        "0.05",
+        "--set",
+        "timing.control_period=1e-3",
+        cwd=tmp_path,
+    )
+    assert "fttpnn diverged at t = " in out
+
+
+def test_replay_page_writes_a_page_with_the_run(tmp_path: Path) -> None:
+    out = _run("replay_page.py", "--duration", "0.2", "--out", "page.html", cwd=tmp_path)
+    page = (tmp_path / "page.html").read_text()
+    assert "wrote page.html" in out
+    assert "<html" in page.lower() and "meshcat" in page.lower()
+    assert np.isfinite(len(page)) and len(page) > 500_000  # the viewer's JavaScript is inlined
