@@ -9,6 +9,7 @@ results), :mod:`~fttpnn_pin.validate`, :mod:`~fttpnn_pin.viz`, :mod:`~fttpnn_pin
 
 from __future__ import annotations
 
+from . import _cache  # noqa: F401  (first: points numba's cache away from site-packages)
 from ._version import __version__
 from .control import (
     COMPARED,

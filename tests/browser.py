@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +28,11 @@ __all__ = [
     "arm_mask",
     "assert_drawn",
     "foreground_mask",
+    "load_png",
     "page_requests",
     "regenerate_docs_screenshot",
     "render",
+    "render_until",
 ]
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -101,7 +104,35 @@ def render(
     if not png.is_file():
         tail = err.decode(errors="replace").strip().splitlines()[-3:]
         raise RuntimeError(f"chromium wrote no screenshot (exit {proc.returncode}): {tail}")
+    return load_png(png)
+
+
+def load_png(png: Path) -> np.ndarray:
+    """A PNG as an (H, W, 3) float array in [0, 1]."""
     return np.asarray(Image.open(png).convert("RGB"), dtype=float) / 255.0
+
+
+def render_until(
+    page: Path | str,
+    png: Path,
+    done: Callable[[np.ndarray], bool],
+    budgets_ms: Sequence[int] = (3000, 6000, 12000, 24000, 48000),
+) -> np.ndarray:
+    """Render a live page (real time) with longer and longer waits until ``done(shot)``.
+
+    A live page must start Chromium, load the viewer, connect and receive the scene: how long
+    that takes depends on the machine's load, so the test waits for the condition (up to
+    the sum of ``budgets_ms``, about 90 s), not for a fixed real-time window.
+
+    Returns:
+        the first screenshot for which ``done`` holds, else the last one taken.
+    """
+    shot = np.zeros((1, 1, 3))
+    for budget in budgets_ms:
+        shot = render(page, png, budget, virtual_time=False)
+        if done(shot):
+            break
+    return shot
 
 
 def page_requests(net_log: Path) -> list[str]:

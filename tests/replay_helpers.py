@@ -20,7 +20,9 @@ from fttpnn_pin.sim.results import Run
 
 __all__ = [
     "PAPER_VISUALS",
+    "clip_track",
     "double_pendulum_urdf",
+    "positions",
     "save_run",
     "scene_commands",
     "synthetic_run",
@@ -58,14 +60,17 @@ def synthetic_run(
     arm: Arm = load_arm(path, None, gravity)
     t = np.arange(round(duration / period) + 1) * period
     phase = 2 * np.pi * t / duration
-    q = np.column_stack([amplitude * np.sin(phase), 1.2 + amplitude * 0.6 * np.sin(2 * phase)])
+    sweeps = [amplitude * np.sin(phase), 1.2 + amplitude * 0.6 * np.sin(2 * phase)]
+    sweeps += [0.5 + 0.3 * amplitude * np.cos(phase)] * (arm.n - 2)  # a 3-joint arm's third
+    q = np.column_stack(sweeps[: arm.n])
     dq = np.gradient(q, t, axis=0)
     data = arm.new_data()
     x = np.array([arm.tip_position(data, qk) for qk in q])
     dx = np.gradient(x, t, axis=0)
     center = x.mean(axis=0)
     radius = 0.3 * float(np.ptp(x, axis=0).max())
-    xd = center + radius * np.column_stack([np.cos(phase), np.sin(phase)])
+    circle = [np.cos(phase), np.sin(phase), np.zeros_like(phase)][: arm.m]
+    xd = center + radius * np.column_stack(circle)
     dxd = np.gradient(xd, t, axis=0)
     e = xd - x
     beta = (float(np.abs(e).max()) * 1.5 - 0.02) * np.exp(-t / (duration / 4)) + 0.02
@@ -102,6 +107,20 @@ def synthetic_run(
 def save_run(run: Run, directory: Path) -> Path:
     """Save ``run`` into ``directory`` and return the run.npz path."""
     return run.save(directory)
+
+
+def positions(geometry_object: dict[str, Any]) -> np.ndarray:
+    """The (N, 3) vertex positions [m] of a meshcat line object's first geometry."""
+    array = geometry_object["geometries"][0]["data"]["attributes"]["position"]["array"]
+    return np.frombuffer(array.data, dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def clip_track(commands: list[dict[str, Any]], path: str, track: str) -> np.ndarray:
+    """The values of one animation track (e.g. ``/meshcat/funnel``, ``.position``), (K, 3)."""
+    (anim,) = [c for c in commands if c["type"] == "set_animation"]
+    clip = next(a["clip"] for a in anim["animations"] if a["path"] == path)
+    keys = next(t["keys"] for t in clip["tracks"] if t["name"] == track)
+    return np.array([k["value"] for k in keys], dtype=float)
 
 
 _COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -105,37 +101,3 @@ def test_joint_dynamics_is_consistent_with_aba():
         assert np.array_equal(H, H.T)
         ddq = np.array(arm.forward_dynamics(data, q, dq, tau))
         np.testing.assert_allclose(H @ ddq + C @ dq + g, tau, atol=1e-10)
-
-
-def test_non_editable_install_ships_the_urdf(tmp_path):
-    """pip install (not editable) of a copy of the checkout; import it from elsewhere."""
-    src, site, elsewhere = tmp_path / "src", tmp_path / "site", tmp_path / "elsewhere"
-    skip = shutil.ignore_patterns(
-        ".venv", ".git", "build", "dist", "*.egg-info", "__pycache__", ".*_cache",
-        ".hypothesis", "results",
-    )  # fmt: skip
-    shutil.copytree(REPO, src, symlinks=True, ignore=skip)  # keeps data/ as a symlink
-    elsewhere.mkdir()
-    subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--no-deps", "--quiet", "--target", site, src],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
-    code = (
-        "import fttpnn_pin, pinocchio\n"
-        "path = fttpnn_pin.paper_urdf()\n"
-        "print(path)\n"
-        "print(pinocchio.buildModelFromUrdf(str(path)).nv)\n"
-    )
-    env = {**os.environ, "PYTHONPATH": str(site)}
-    done = subprocess.run(
-        [sys.executable, "-c", code], cwd=elsewhere, env=env, capture_output=True, text=True,
-        timeout=60, check=True,
-    )  # fmt: skip
-    path_line, nv_line = done.stdout.split()
-    installed = Path(path_line)
-    assert installed.resolve().is_relative_to(site.resolve())
-    assert installed.is_file() and not installed.is_symlink()
-    assert installed.read_bytes() == (REPO / "urdf" / "planar_2r.urdf").read_bytes()
-    assert nv_line == "2"

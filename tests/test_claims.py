@@ -238,3 +238,98 @@ def test_reduce_run_of_a_run_shorter_than_T_leaves_after_T_numbers_empty() -> No
     out = reduce_run(_synthetic_run(T=5.0))
     assert out["torque_fall_time"] is None and out["velocity_rms_error_after_T"] is None
     assert out["torque_peak_time"] == 0.0
+
+
+# --- each rule's threshold, approached from both sides ----------------------------------
+
+
+def _verdict(runs: dict[str, dict[str, Any]], start: str) -> str:
+    (claim,) = [c for c in evaluate_claims(runs, ETA, TS) if c.claim.startswith(start)]
+    return claim.verdict
+
+
+@pytest.mark.parametrize(
+    ("settle", "verdict"), [(0.999, "holds"), (1.0, "does not hold"), (1.001, "does not hold")]
+)
+def test_settling_threshold_is_strictly_below_T(settle: float, verdict: str) -> None:
+    runs = good()
+    runs["fttpnn"]["settling_time"] = settle
+    assert _verdict(runs, "Settling time") == verdict
+
+
+@pytest.mark.parametrize(
+    ("error", "verdict"), [(0.0299, "holds"), (0.03, "does not hold"), (0.0301, "does not hold")]
+)
+def test_steady_error_threshold_is_strictly_below_the_band(error: float, verdict: str) -> None:
+    runs = good()
+    runs["fttpnn"]["max_abs_error_after_T"] = error
+    assert _verdict(runs, "Steady-state tracking error") == verdict
+
+
+@pytest.mark.parametrize(("violations", "verdict"), [(0, "holds"), (1, "does not hold")])
+def test_one_sample_outside_the_funnel_breaks_the_bounds_claim(
+    violations: int, verdict: str
+) -> None:
+    runs = good()
+    runs["fttpnn"]["funnel_violations"] = violations
+    runs["fttpnn"]["first_violation_time"] = None if violations == 0 else 0.5
+    assert _verdict(runs, "FTTP-NN keeps the error inside") == verdict
+
+
+@pytest.mark.parametrize(
+    ("first", "verdict"), [(0.999, "holds"), (1.0, "partly"), (None, "partly")]
+)
+def test_baselines_must_leave_strictly_before_T(first: float | None, verdict: str) -> None:
+    runs = good()
+    runs["robust"] = _baseline("robust", first)
+    assert _verdict(runs, "PID and robust control exceed") == verdict
+
+
+@pytest.mark.parametrize(
+    ("crest", "fall", "verdict"),
+    [
+        (TORQUE_FACTOR, 0.999, "holds"),
+        (TORQUE_FACTOR * 1.0001, 0.999, "partly"),
+        (TORQUE_FACTOR, 1.0, "partly"),
+        (TORQUE_FACTOR * 2, 1.5, "does not hold"),
+    ],
+)
+def test_torque_rule_boundaries(crest: float, fall: float, verdict: str) -> None:
+    runs = good()
+    runs["fttpnn"]["extra"].update(torque_crest_after_T=crest, torque_fall_time=fall)
+    assert _verdict(runs, "FTTP-NN quickly reduces") == verdict
+
+
+@pytest.mark.parametrize(
+    ("worst", "verdict"),
+    [(ESTIMATE_TOL * 0.999, "holds"), (ESTIMATE_TOL, "partly"), (ESTIMATE_TOL * 1.1, "partly")],
+)
+def test_estimate_tolerance_boundary(worst: float, verdict: str) -> None:
+    runs = good()
+    runs["fttpnn"]["estimate_errors_after_T"] = {"Hx": worst, "Cx": 0.01, "gx": 0.01}
+    assert _verdict(runs, "The networks' estimates") == verdict
+
+
+def _sweep_runs(settle: tuple[float, float, float], iae: tuple[float, float, float]) -> dict:
+    runs = good()
+    for (_, name), s, a in zip(ETA, settle, iae, strict=True):
+        runs[name] = _summary(settling_time=s, iae=a)
+    return runs
+
+
+def test_monotone_sweep_under_the_spread_does_not_count_as_adjusted() -> None:
+    # strictly monotone in both metrics, but by 4 % and 3 %: under SWEEP_SPREAD = 5 %
+    runs = _sweep_runs((0.25, 0.255, 0.26), (0.060, 0.0605, 0.0618))
+    assert _verdict(runs, "The preset boundary eta") == "does not hold"
+
+
+@pytest.mark.parametrize(("top", "verdict"), [(0.25 * 1.0499, "partly"), (0.25 * 1.0501, "holds")])
+def test_sweep_spread_boundary(top: float, verdict: str) -> None:
+    # IAE moves by 20 % monotonically; settling time by just under / just over 5 %
+    runs = _sweep_runs((0.25, 0.251, top), (0.05, 0.055, 0.06))
+    assert _verdict(runs, "The preset boundary eta") == verdict
+
+
+def test_a_spread_sweep_that_is_not_monotone_does_not_count() -> None:
+    runs = _sweep_runs((0.25, 0.40, 0.30), (0.05, 0.09, 0.06))
+    assert _verdict(runs, "The preset boundary eta") == "does not hold"

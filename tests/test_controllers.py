@@ -50,21 +50,39 @@ def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:
     assert np.abs(ctrl.estimates()[2]).max() > 0
 
 
+def _filtered(g, f, ref, k, x, dx):
+    """(dx_r, ddx_r, r) of (27)-(28) with eps driving the loop, from the reference at k."""
+    e, de = ref.xd[k] - x, ref.dxd[k] - dx
+    eps = f.transform(e, ref.beta[k])
+    deps = f.transform_rate(eps, e, de, ref.beta[k], ref.beta_dot[k])
+    dxr, ddxr = ref.dxd[k] + g.Lambda * eps, ref.ddxd[k] + g.Lambda * deps
+    return dxr, ddxr, dxr - dx
+
+
 def test_second_step_uses_the_learnt_terms(setup) -> None:
+    """Law (37) at step 1 with weights from one Euler step of (42)-(44), all by hand."""
     scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
     ctrl.start(ref, q)
     ctrl.torque(0, q, dq, x, dx, J, Jdot)
     tau = ctrl.torque(1, q, dq, x, dx, J, Jdot)
-    hx, cx, gx = ctrl.estimates()
-    g, f = scenario.fttpnn, Funnel(scenario.funnel)
-    e, de = ref.xd[1] - x, ref.dxd[1] - dx
-    eps = f.transform(e, ref.beta[1])
-    deps = f.transform_rate(eps, e, de, ref.beta[1], ref.beta_dot[1])
-    dxr, ddxr = ref.dxd[1] + g.Lambda * eps, ref.ddxd[1] + g.Lambda * deps
-    r = dxr - dx
+    g, f, dt = scenario.fttpnn, Funnel(scenario.funnel), ref.control_period
+    centres = np.linspace(g.centre_min, g.centre_max, g.nodes)
+    # (8): one basis per input vector, the same centre on every input
+    s_phi = np.exp(-(((q[None, :] - centres[:, None]) ** 2).sum(axis=1)) / g.width**2)
+    big = np.concatenate([q, dq])
+    s_big = np.exp(-(((big[None, :] - centres[:, None]) ** 2).sum(axis=1)) / g.width**2)
+    dxr0, ddxr0, r0 = _filtered(g, f, ref, 0, x, dx)
+    theta = g.A * dt * r0[:, None, None] * ddxr0[None, :, None] * s_phi  # (42), from zero
+    n_w = g.B * dt * r0[:, None, None] * dxr0[None, :, None] * s_big  # (43)
+    m_w = g.C * dt * r0[:, None] * s_phi  # (44)
+    hx, cx, gx = theta @ s_phi, n_w @ s_big, m_w @ s_phi  # (33)-(35)
+    assert np.abs(hx).max() > 0 and np.abs(gx).max() > 0
+    for mine, theirs in zip((hx, cx, gx), ctrl.estimates(), strict=True):
+        np.testing.assert_allclose(theirs, mine, rtol=1e-12, atol=1e-300)
+    dxr, ddxr, r = _filtered(g, f, ref, 1, x, dx)
     want = J.T @ (hx @ ddxr + cx @ dxr + gx + g.K * r + g.Es * np.sign(r))
-    assert np.allclose(tau, want, rtol=1e-10)
+    np.testing.assert_allclose(tau, want, rtol=1e-10)
 
 
 def test_raw_error_variant_and_saturation(setup) -> None:

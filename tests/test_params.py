@@ -39,7 +39,10 @@ def assert_params(params, p, l1=1.0, l2=1.0, g=9.8):
 
 def test_shipped_arm_gives_the_papers_params():
     arm = load_arm()
-    assert_params(derive_paper_params(arm), PAPER_PARAMS.p)
+    derived = derive_paper_params(arm)
+    assert_params(derived, PAPER_PARAMS.p)
+    # what docs/model.md says: P comes back to 1e-15 relative (measured: 5.8e-16)
+    np.testing.assert_allclose(derived.p, PAPER_PARAMS.p, rtol=1e-15, atol=0)
     assert analytic_form_gaps(arm) == []
     # the URDF comment's physical parameters reproduce P exactly
     np.testing.assert_allclose(lumped(2.6, 0.5, 0.51, 1.74, 0.5, 0.325, 1.0), PAPER_PARAMS.p)

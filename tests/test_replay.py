@@ -8,9 +8,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import arm_mask, assert_drawn
-from replay_helpers import PAPER_VISUALS, double_pendulum_urdf, scene_commands, synthetic_run
+from replay_helpers import (
+    PAPER_VISUALS,
+    clip_track,
+    double_pendulum_urdf,
+    positions,
+    scene_commands,
+    synthetic_run,
+)
 
+from fttpnn_pin import apply_overrides, paper_scenario, simulate
 from fttpnn_pin.cli import main
 from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.sim.results import Run
@@ -61,6 +68,64 @@ def test_page_holds_arm_paths_funnel_and_animation(paper_page: Path, paper_run: 
     # the animated tip sphere ends where the run's tip ends (paper arm: rows x, y; z = 0)
     end = np.array(position["keys"][-1]["value"])
     assert np.allclose(end[:2], paper_run.x[-1], atol=1e-9) and abs(end[2]) < 1e-9
+
+
+def _world(run: Run, rows_values: np.ndarray) -> np.ndarray:
+    """Workspace coordinates (K, m) placed in world (K, 3) coordinates (0 off the rows)."""
+    out = np.zeros((len(rows_values), 3))
+    out[:, list(run.meta["workspace_rows"])] = rows_values
+    return out
+
+
+def _page_content(run: Run, page: Path) -> None:
+    """The page draws this run: desired path, the funnel box around each target, the trail."""
+    commands = scene_commands(page.read_text())
+    objects = {c["path"]: c["object"] for c in commands if c["type"] == "set_object"}
+    plan = replay_plan.plan_replay(run)
+    # the desired path: x_d itself, every sample or an even stride of it (float32 on the page)
+    desired = positions(objects["/meshcat/desired"])
+    step = max(1, run.t.size // 2000)
+    assert np.allclose(desired, _world(run, run.xd[::step]), atol=1e-6)
+    # the funnel box: centred where (13) lets the tip be, xd - (lo + hi)/2, as wide as hi - lo
+    frames = plan.index
+    centre = run.xd[frames] - 0.5 * (run.bound_lo[frames] + run.bound_hi[frames])
+    width = run.bound_hi[frames] - run.bound_lo[frames]
+    assert np.allclose(clip_track(commands, "/meshcat/funnel", ".position"), _world(run, centre))
+    scale = clip_track(commands, "/meshcat/funnel", ".scale")
+    assert np.allclose(scale[:, list(run.meta["workspace_rows"])], width)
+    # the trail: points of the run's own tip path, from x(0) to x(end), in order of time
+    trail = sorted(p for p in objects if p.startswith("/meshcat/trail/"))
+    points = np.vstack([positions(objects[p]) for p in trail])
+    tip = _world(run, run.x)
+    nearest = np.abs(points[:, None, :] - tip[None, :, :]).max(axis=2).min(axis=1)
+    assert nearest.max() < 1e-6  # float32 on the page
+    assert np.allclose(points[0], tip[0], atol=1e-6) and np.allclose(points[-1], tip[-1], atol=1e-6)
+
+
+def test_page_draws_the_runs_path_funnel_and_trail(paper_page: Path, paper_run: Run) -> None:
+    _page_content(paper_run, paper_page)
+
+
+def test_page_content_check_catches_a_wrong_funnel(paper_run: Run, tmp_path: Path) -> None:
+    shifted = Run({**paper_run.arrays, "bound_hi": paper_run.bound_hi * 1.5}, paper_run.meta)
+    page = tmp_path / "p.html"
+    replay.write_html_replay(shifted, page)
+    with pytest.raises(AssertionError):
+        _page_content(paper_run, page)
+
+
+def test_a_three_joint_arm_replays_in_three_dimensions(
+    spatial_3r_urdf: Path, tmp_path: Path
+) -> None:
+    run = synthetic_run(duration=2.0, urdf=spatial_3r_urdf, gravity=(0.0, 0.0, -9.81))
+    assert run.x.shape[1] == 3 and run.q.shape[1] == 3
+    page = tmp_path / "three.html"
+    replay.write_html_replay(run, page)
+    _page_content(run, page)
+    commands = scene_commands(page.read_text())
+    objects = {c["path"]: c["object"] for c in commands if c["type"] == "set_object"}
+    assert len(positions(objects["/meshcat/funnel"])) == 24  # a cube's 12 edges, not a square's 4
+    assert np.ptp(run.x[:, 2]) > 0.05  # the tip really leaves a plane
 
 
 def test_page_loads_nothing_from_outside_statically(paper_page: Path) -> None:
@@ -175,19 +240,9 @@ def test_bad_rates(tmp_path: Path, capsys: pytest.CaptureFixture[str], option: l
     assert option[0].lstrip("-") in err
 
 
-def test_docs_screenshot_shows_the_arm() -> None:
-    from PIL import Image
-
-    png = ROOT / "docs" / "figures" / "replay_screenshot.png"
-    image = np.asarray(Image.open(png).convert("RGB"), dtype=float) / 255
-    assert_drawn(arm_mask(image))
-
-
 def test_a_short_simulated_run_replays(tmp_path: Path) -> None:
-    simulate = pytest.importorskip("fttpnn_pin.sim.loop")
-    scenario = pytest.importorskip("fttpnn_pin.scenario")
-    paper = scenario.apply_overrides(scenario.paper_scenario(), ["timing.duration=0.5"])
-    run_file = simulate.simulate(paper, "fttpnn").save(tmp_path / "run")
+    paper = apply_overrides(paper_scenario(), ["timing.duration=0.5"])
+    run_file = simulate(paper, "fttpnn").save(tmp_path / "run")
     page = tmp_path / "real.html"
     assert main(["replay", str(run_file), "--html", str(page), "--speed", "0.5"]) == 0
     (anim,) = [c for c in scene_commands(page.read_text()) if c["type"] == "set_animation"]

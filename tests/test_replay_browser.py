@@ -14,8 +14,11 @@ from browser import (
     arm_mask,
     assert_drawn,
     foreground_mask,
+    load_png,
     page_requests,
+    regenerate_docs_screenshot,
     render,
+    render_until,
 )
 from replay_helpers import double_pendulum_urdf, synthetic_run
 
@@ -114,11 +117,22 @@ def test_double_pendulum_page_draws_and_moves(tmp_path: Path) -> None:
 def test_live_page_shows_the_arm(tmp_path: Path) -> None:
     shots: list[np.ndarray] = []
 
+    def drawn(shot: np.ndarray) -> bool:
+        return bool(arm_mask(shot).mean() >= 0.004)
+
     def screenshot(vis: meshcat.Visualizer) -> None:  # the server is still up here
-        shots.append(render(vis.url(), tmp_path / "live.png", 3000, virtual_time=False))
+        shots.append(render_until(vis.url(), tmp_path / "live.png", drawn))
 
     run = synthetic_run(duration=1.0)
     replay.play_live(run, speed=4.0, echo=lambda line: None, before_stop=screenshot)
     (shot,) = shots
     assert_drawn(arm_mask(shot))
     assert_drawn(foreground_mask(shot) & ~arm_mask(shot), min_fraction=0.001, what="the paths")
+
+
+@browser
+@needs_chromium
+def test_docs_screenshot_is_rendered_fresh_and_shows_the_arm(tmp_path: Path) -> None:
+    # what docs/figures/replay_screenshot.png is regenerated from, rendered now
+    out = regenerate_docs_screenshot(tmp_path / "replay_screenshot.png")
+    assert_drawn(arm_mask(load_png(out)))

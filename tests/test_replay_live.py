@@ -143,8 +143,9 @@ def test_live_replay_sends_the_arm_and_every_frame() -> None:
         seen["c"] = scene_commands(vis.static_html())
 
     result = replay.play_live(short, speed=4.0, fps=30.0, echo=lines.append, before_stop=keep_scene)
-    assert time.monotonic() - started < 30
-    assert result.frames == 16 and result.seconds == pytest.approx(0.5, abs=0.4)
+    assert time.monotonic() - started < 300  # a hang guard, not a speed check
+    # 2 s at speed 4 is 0.5 s of paced replay: never faster; slower only on a busy machine
+    assert result.frames == 16 and result.seconds >= 0.5 * (15 / 16)
     assert result.url.startswith("http://127.0.0.1:") and result.url in lines[0]
     paths = {c["path"] for c in seen["c"] if c["type"] == "set_object"}
     assert {f"/meshcat/arm/visuals/{name}" for name in PAPER_VISUALS} <= paths

@@ -105,7 +105,6 @@ def test_every_run_and_figure_is_written(serial: tuple[Path, str, Path, Path]) -
 
 
 def test_replay_page_is_written_next_to_the_figures(serial: tuple[Path, str, Path, Path]) -> None:
-    pytest.importorskip("fttpnn_pin.viz.replay.play")
     out = serial[0]
     assert (out / "replay_fttpnn.html").stat().st_size > 100_000
     assert "[replay_fttpnn.html](replay_fttpnn.html)" in (out / "report.md").read_text()

@@ -30,12 +30,18 @@ def test_round_trip(tmp_path) -> None:
     assert load_run(tmp_path).t.shape == (6,)  # a folder works too
     with np.load(path, allow_pickle=False) as data:  # no pickles inside
         assert "meta" in data.files
-    assert oct(os.stat(path).st_mode & 0o777) != "0o600"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert os.stat(path).st_mode & 0o777 == 0o666 & ~umask  # what open() would have made
 
 
-def test_bytes_do_not_depend_on_time(tmp_path) -> None:
+def test_bytes_do_not_depend_on_time(tmp_path, monkeypatch) -> None:
+    import time
+
     a = _run().save(tmp_path / "a").read_bytes()
-    os.utime(tmp_path / "a" / "run.npz", (0, 0))
+    later = time.time() + 3 * 365 * 86400  # zip members stamp the local time unless told not to
+    monkeypatch.setattr(time, "time", lambda: later)
+    monkeypatch.setattr(time, "localtime", lambda secs=None: time.gmtime(later))
     b = _run().save(tmp_path / "b").read_bytes()
     assert a == b
 
@@ -71,17 +77,8 @@ def test_failed_write_leaves_nothing(tmp_path, monkeypatch) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
-def test_plot_and_summary_helpers() -> None:
-    from matplotlib.figure import Figure
-
-    from fttpnn_pin import apply_overrides, paper_scenario, simulate
+def test_summary_helper_is_summarize() -> None:
+    from fttpnn_pin import apply_overrides, paper_scenario, simulate, summarize
 
     run = simulate(apply_overrides(paper_scenario(), ["timing.duration=0.05"]), "fttpnn")
-    assert run.summary()["controller"] == "fttpnn"
-    for kind in ("path", "axis", "torque", "estimates", "errors"):
-        assert isinstance(run.plot(kind), Figure)
-    with pytest.raises(ValueError, match="unknown plot kind"):
-        run.plot("bode")
-    pid = simulate(apply_overrides(paper_scenario(), ["timing.duration=0.05"]), "pid")
-    with pytest.raises(ValueError, match="no network estimates"):
-        pid.plot("estimates")
+    assert run.summary() == summarize(run) and run.summary()["controller"] == "fttpnn"

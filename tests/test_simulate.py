@@ -84,6 +84,28 @@ def test_same_scenario_same_bytes(tmp_path) -> None:
     assert a.read_bytes() == b.read_bytes()
 
 
+def test_same_bytes_from_fresh_processes(tmp_path) -> None:
+    """Two interpreters (different hash seeds, cold imports) write the same run and summary."""
+    import os
+    import subprocess
+    import sys
+
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"run{seed}"
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        command = [sys.executable, "-m", "fttpnn_pin", "compare", "--duration", "0.05"]
+        proc = subprocess.run(
+            [*command, "--out", str(out)], env=env, capture_output=True, text=True, timeout=600
+        )
+        assert proc.returncode == 0, proc.stderr
+        outs.append(out)
+    for name in ("fttpnn", "pid", "robust", "ctc"):
+        for file in ("run.npz", "summary.json"):
+            a, b = (o / name / file for o in outs)
+            assert a.read_bytes() == b.read_bytes(), (name, file)
+
+
 def test_plant_integration_is_converged() -> None:
     scenario = apply_overrides(paper_scenario(), ["timing.duration=0.3"])
     one = simulate(scenario, "fttpnn")
@@ -121,7 +143,10 @@ def test_baselines_run_on_the_same_scenario(name: str) -> None:
     assert run.Hx_true.shape[1:] == (2, 2)
     # the scenario's funnel is logged for every controller, for comparison
     assert np.all(run.bound_hi[:, 0] > 0)
-    assert np.abs(run.e[-1]).max() < 0.5
+    # each takes e(0) = 0.5 m down to 0.08-0.10 m in 0.2 s (measured); a sign error, a lost
+    # gain or no torque at all leaves it at 0.5 m or more
+    assert np.abs(run.e[0]).max() == pytest.approx(0.5)
+    assert np.abs(run.e[-1]).max() < 0.15
 
 
 def test_ctc_tracks_with_the_true_model() -> None:

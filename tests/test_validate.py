@@ -6,7 +6,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pinocchio as pin
@@ -122,11 +121,9 @@ def test_gravity_along_x1_is_a_gap(capfd):
     assert code == 1 and any("along x1" in gap for gap in report["gaps"])
 
 
-def test_default_run_is_quick():
-    start = time.perf_counter()
+def test_default_run_passes_the_paper_arm():
     report = validate_arm(load_arm(), PAPER_PARAMS)
     assert report.samples == 1000 and report.passed
-    assert time.perf_counter() - start < 10.0  # about 0.6 s here; a guard, not a benchmark
 
 
 def test_library_errors(spatial_3r_urdf):

@@ -1,0 +1,88 @@
+"""The README's two commands in order, in miniature: a non-editable install that runs a
+simulation, then an editable install into the same environment, used from elsewhere.
+
+The environment is a fresh venv whose dependencies come from the test's own environment (a
+``.pth`` line), so nothing is downloaded; only this package is installed into it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SKIP = shutil.ignore_patterns(
+    ".venv", ".git", "build", "dist", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis",
+    "results",
+)  # fmt: skip
+
+pytestmark = pytest.mark.slow
+
+
+def _files(folder: Path) -> set[str]:
+    return {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+
+
+def _pip(venv_python: Path, *args: str) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(venv_python), "install", "--quiet",
+         "--no-deps", *args],
+        capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_non_editable_then_editable_install(tmp_path: Path) -> None:
+    src, venv, elsewhere = tmp_path / "src", tmp_path / "venv", tmp_path / "elsewhere"
+    shutil.copytree(REPO, src, symlinks=True, ignore=SKIP)  # keeps data/ as a symlink
+    elsewhere.mkdir()
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
+    python = venv / "bin" / "python"
+    site = Path(
+        subprocess.run(
+            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            check=True, capture_output=True, text=True,
+        ).stdout.strip()
+    )  # fmt: skip
+    deps = Path(sysconfig.get_paths()["purelib"])
+    # the dependencies' own .pth hooks too (pinocchio lives under cmeel.prefix), not ours
+    hooks = [p.read_text() for p in sorted(deps.glob("*.pth")) if "fttpnn" not in p.name]
+    (site / "deps.pth").write_text("\n".join([str(deps), *hooks]) + "\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    command = venv / "bin" / "fttpnn-pin"
+    simulate = [str(command), "simulate", "--duration", "0.01"]
+
+    _pip(python, str(src))  # the first Quick start command: pip install .
+    installed = site / "fttpnn_pin"
+    before = _files(installed)
+    urdf = installed / "data" / "planar_2r.urdf"
+    assert urdf.is_file() and not urdf.is_symlink()
+    assert urdf.read_bytes() == (REPO / "urdf" / "planar_2r.urdf").read_bytes()
+    first = subprocess.run(
+        [*simulate, "--out", "one"], cwd=elsewhere, env=env, capture_output=True, text=True,
+        timeout=900,
+    )  # fmt: skip
+    assert first.returncode == 0, first.stderr
+    assert (elsewhere / "one" / "run.npz").is_file()
+    assert _files(installed) == before  # nothing written into the install location
+    assert any((tmp_path / "cache" / "fttpnn-pin").rglob("*")), "the cache went elsewhere"
+
+    _pip(python, "-e", str(src))  # the second: pip install -e ., same environment
+    assert not installed.exists(), "a folder left in site-packages shadows the editable install"
+    second = subprocess.run(
+        [*simulate, "--out", "two"], cwd=elsewhere, env=env, capture_output=True, text=True,
+        timeout=900,
+    )  # fmt: skip
+    assert second.returncode == 0, second.stderr
+    where = subprocess.run(
+        [python, "-c", "import fttpnn_pin; print(fttpnn_pin.__file__)"],
+        cwd=elsewhere, env=env, capture_output=True, text=True, check=True,
+    ).stdout.strip()  # fmt: skip
+    assert Path(where).resolve() == (src / "fttpnn_pin" / "__init__.py").resolve()
