@@ -9,49 +9,113 @@ results), :mod:`~fttpnn_pin.validate`, :mod:`~fttpnn_pin.viz`, :mod:`~fttpnn_pin
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from . import _cache  # noqa: F401  (first: points numba's cache away from site-packages)
 from ._version import __version__
-from .control import (
-    COMPARED,
-    CONTROLLERS,
-    REGISTRY,
-    ComputedTorqueController,
-    Controller,
-    CtcGains,
-    FttpnnController,
-    FttpnnGains,
-    Funnel,
-    FunnelParams,
-    PidController,
-    PidGains,
-    Reference,
-    RobustController,
-    RobustGains,
-)
-from .errors import (
-    ConfigError,
-    FttpnnError,
-    FunnelViolationError,
-    ModelError,
-    RunFileError,
-    SimulationDiverged,
-    UnreachableError,
-    ViewerError,
-)
-from .model import PAPER_GRAVITY, Arm, load_arm, paper_urdf, robot_data_dir
-from .scenario import (
-    Circle,
-    Scenario,
-    apply_overrides,
-    arm_for,
-    load_scenario,
-    paper_scenario,
-    scale_scenario,
-    scenario_from_dict,
-    scenario_to_dict,
-    shipped_scenarios,
-)
-from .sim import Run, RunSummary, load_run, simulate, summarize
+
+if TYPE_CHECKING:
+    from .control import (
+        COMPARED,
+        CONTROLLERS,
+        REGISTRY,
+        ComputedTorqueController,
+        Controller,
+        CtcGains,
+        FttpnnController,
+        FttpnnGains,
+        Funnel,
+        FunnelParams,
+        PidController,
+        PidGains,
+        Reference,
+        RobustController,
+        RobustGains,
+    )
+    from .errors import (
+        ConfigError,
+        FttpnnError,
+        FunnelViolationError,
+        ModelError,
+        RunFileError,
+        SimulationDiverged,
+        UnreachableError,
+        ViewerError,
+    )
+    from .model import (
+        PAPER_GRAVITY,
+        Arm,
+        load_arm,
+        paper_urdf,
+        robot_data_dir,
+    )
+    from .scenario import (
+        Circle,
+        Scenario,
+        apply_overrides,
+        arm_for,
+        load_scenario,
+        paper_scenario,
+        scale_scenario,
+        scenario_from_dict,
+        scenario_to_dict,
+        shipped_scenarios,
+    )
+    from .sim import (
+        Run,
+        RunSummary,
+        load_run,
+        simulate,
+        summarize,
+    )
+
+_LAZY: dict[str, str] = {
+    "COMPARED": "control",
+    "CONTROLLERS": "control",
+    "REGISTRY": "control",
+    "ComputedTorqueController": "control",
+    "Controller": "control",
+    "CtcGains": "control",
+    "FttpnnController": "control",
+    "FttpnnGains": "control",
+    "Funnel": "control",
+    "FunnelParams": "control",
+    "PidController": "control",
+    "PidGains": "control",
+    "Reference": "control",
+    "RobustController": "control",
+    "RobustGains": "control",
+    "ConfigError": "errors",
+    "FttpnnError": "errors",
+    "FunnelViolationError": "errors",
+    "ModelError": "errors",
+    "RunFileError": "errors",
+    "SimulationDiverged": "errors",
+    "UnreachableError": "errors",
+    "ViewerError": "errors",
+    "PAPER_GRAVITY": "model",
+    "Arm": "model",
+    "load_arm": "model",
+    "paper_urdf": "model",
+    "robot_data_dir": "model",
+    "Circle": "scenario",
+    "Scenario": "scenario",
+    "apply_overrides": "scenario",
+    "arm_for": "scenario",
+    "load_scenario": "scenario",
+    "paper_scenario": "scenario",
+    "scale_scenario": "scenario",
+    "scenario_from_dict": "scenario",
+    "scenario_to_dict": "scenario",
+    "shipped_scenarios": "scenario",
+    "Run": "sim",
+    "RunSummary": "sim",
+    "load_run": "sim",
+    "simulate": "sim",
+    "summarize": "sim",
+}
+"""Public name -> the subpackage that defines it, imported on first use."""
 
 __all__ = [
     "COMPARED",
@@ -99,3 +163,22 @@ __all__ = [
     "simulate",
     "summarize",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's subpackage on first use (PEP 562).
+
+    ``import fttpnn_pin`` (and so the ``fttpnn-pin`` command) starts without loading
+    Pinocchio, numba or Matplotlib; the command line can then answer Ctrl-C, even during the
+    heavy imports, with one line.
+    """
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fttpnn_pin' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

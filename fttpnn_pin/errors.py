@@ -105,19 +105,26 @@ class SimulationDiverged(FttpnnError):
         time: simulated time at which it was detected [s].
         step: control step index.
         reason: what was found.
+        hint: what to try, from what was tried (the period, the gains, the arm's scale).
     """
 
-    def __init__(self, time: float, step: int, reason: str) -> None:
+    GENERIC_HINT = "try a shorter control period or smaller gains"
+
+    def __init__(self, time: float, step: int, reason: str, hint: str = GENERIC_HINT) -> None:
         super().__init__(
-            f"simulation diverged at t = {time:.6g} s (control step {step}): {reason}; "
-            "try a shorter control period or smaller gains"
+            f"simulation diverged at t = {time:.6g} s (control step {step}): {reason}; {hint}"
         )
         self.time = time
         self.step = step
         self.reason = reason
+        self.hint = hint
+
+    def with_hint(self, hint: str) -> SimulationDiverged:
+        """The same divergence, with a hint that knows the run."""
+        return SimulationDiverged(self.time, self.step, self.reason, hint)
 
     def __reduce__(self) -> tuple:
-        return (type(self), (self.time, self.step, self.reason))
+        return (type(self), (self.time, self.step, self.reason, self.hint))
 
 
 class ViewerError(FttpnnError):

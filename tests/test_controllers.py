@@ -15,7 +15,7 @@ from fttpnn_pin.control import (
 from fttpnn_pin.control.funnel import Funnel
 from fttpnn_pin.model.arm import load_arm
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.sim.loop import make_reference
+from fttpnn_pin.sim.setup import make_reference
 
 
 @pytest.fixture(scope="module")

@@ -67,9 +67,13 @@ def test_changed_lengths(paper_variant):
 
 
 def test_inertia_is_taken_about_the_joint_axis_whatever_the_inertial_frame(paper_variant):
-    """Rotating link 1's inertial frame by 90 deg about x puts its iyy on the joint axis."""
+    """Rotating link 1's inertial frame by 90 deg about x puts its iyy on the joint axis.
+
+    ixx = 0.31 keeps the body physical (0.31 + 0.2 >= 0.51: the triangle inequality).
+    """
     path = paper_variant(
         (L1, ORIGIN_COM, '<origin xyz="0.5 0 0" rpy="1.5707963267948966 0 0"/>'),
+        (L1, 'ixx="0.01"', 'ixx="0.31"'),
         (L1, 'iyy="0.51" iyz="0" izz="0.51"', 'iyy="0.51" iyz="0" izz="0.2"'),
     )
     arm = load_arm(path, None, PAPER_GRAVITY)
@@ -169,3 +173,8 @@ def test_three_joints_are_rejected(spatial_3r_urdf):
 def test_tip_frame_on_joint_2_is_rejected():
     with pytest.raises(ModelError, match="link lengths"):
         derive_paper_params(load_arm(tip_frame="link2"))
+    # and a run refuses it before its first step: joint 2 cannot move a tip on its axis
+    from fttpnn_pin.model import check_task_rank
+
+    with pytest.raises(ModelError, match=r"has rank 1 < 2 .*another tip frame"):
+        check_task_rank(load_arm(tip_frame="link2"))

@@ -212,7 +212,7 @@ def test_run_whose_urdf_is_gone(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert "is gone" in run_cli(capsys, str(run_file), "--no-open")
 
 
-@pytest.mark.parametrize("where", ["missing/dir/out.html", "file.txt/out.html", "."])
+@pytest.mark.parametrize("where", ["file.txt/deeper/out.html", "file.txt/out.html", "."])
 def test_unwritable_html_path(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], where: str
 ) -> None:
@@ -271,3 +271,10 @@ def test_diverged_run_replays_up_to_the_first_nan(
     assert plan.play_time[-1] == pytest.approx(2.999) and np.all(np.isfinite(plan.q))
     assert main(["replay", str(run_file), "--html", str(tmp_path / "d.html")]) == 0
     assert "non-finite values from t = 3 s" in capsys.readouterr().err
+
+
+def test_html_into_a_new_folder_creates_it(tmp_path: Path, capsys) -> None:
+    run_file = synthetic_run(duration=0.5).save(tmp_path / "run")
+    page = tmp_path / "new" / "dir" / "out.html"
+    assert main(["replay", str(run_file), "--html", str(page)]) == 0
+    assert page.is_file() and "wrote" in capsys.readouterr().out

@@ -232,8 +232,8 @@ def test_a_diverging_run_is_recorded_not_raised(tmp_path: Path) -> None:
     ("args", "needle"),
     [
         (["--jobs", "0"], "--jobs 0 must be >= 1"),
-        (["--duration", "-1"], "--duration -1.0 must be > 0"),
-        (["--out", "FILE"], "exists and is not a folder"),
+        (["--duration", "-1"], "--duration -1.0 must be a finite number > 0"),
+        (["--out", "FILE"], "is a file, not a folder"),
         (["--docs", "FILE"], "--docs"),
     ],
 )

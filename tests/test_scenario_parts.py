@@ -22,7 +22,7 @@ def test_timing_steps() -> None:
         (lambda: ArmConfig(gravity=(0.0, 1.0)), "arm.gravity"),
         (lambda: InitialState(x0=(1.0, 1.0), dx0=(0.0,)), "initial.dx0"),
         (lambda: Evaluation(band=0.0), "evaluation.band"),
-        (lambda: Guard(max_torque=-1.0), "guard"),
+        (lambda: Guard(max_torque=-1.0), "guard.max_torque"),
     ],
 )
 def test_invalid_sections(build, key: str) -> None:

@@ -211,7 +211,7 @@ def test_bad_input_expectations(capfd, bad_inputs):
         "non-parallel axes": "not parallel",
         "continuous joint": "continuous",
         "unknown tip frame": "no frame 'hand'",
-        "zero samples": "must be positive",
+        "zero samples": "--samples 0 must be at least 1",
         "four gravity numbers": "three finite numbers",
     }
     assert set(expected) <= set(CASES) and set(CASES) == set(bad_inputs)

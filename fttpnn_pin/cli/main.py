@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from .._version import __version__
 from ..errors import FttpnnError
+from .interrupt import exit_on_interrupt
 
 __all__ = ["main"]
 
@@ -50,10 +51,30 @@ def _build_parser() -> tuple[_Parser, dict[str, _Parser]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``fttpnn-pin``; returns the process exit code."""
+    """Entry point of ``fttpnn-pin``; returns the process exit code.
+
+    Ctrl-C at any moment (the heavy imports included: the package's root imports nothing
+    heavy until used) prints one line and returns 130; a closed stdout pipe ends quietly.
+    """
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser, subparsers = _build_parser()
     command = next((a for a in argv if not a.startswith("-")), None)
+    label = f"fttpnn-pin {command}" if command in COMMANDS else "fttpnn-pin"
+    exit_on_interrupt(label)
+    try:
+        return _run(argv, command)
+    except FttpnnError as exc:
+        print(f"{label}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{label}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `fttpnn-pin validate | head`: the reader left, not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+
+
+def _run(argv: list[str], command: str | None) -> int:
+    parser, subparsers = _build_parser()
     if command in COMMANDS:
         module = importlib.import_module(COMMANDS[command][0])
         module.configure_parser(subparsers[command], command)
@@ -64,17 +85,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    try:
-        return int(module.run(args))
-    except FttpnnError as exc:
-        print(f"fttpnn-pin {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"fttpnn-pin {args.command}: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # `fttpnn-pin validate | head`: the reader left, not an error
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+    return int(module.run(args))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from pathlib import Path
 
 from ..errors import ConfigError
+from ..files import check_output_folder, check_writable_folder
 from ..study.render import BEGIN, END
 from ..study.reproduction import reproduce
 
@@ -16,7 +18,11 @@ __all__ = ["configure_parser", "run"]
 def configure_parser(parser: argparse.ArgumentParser, command: str = "reproduce") -> None:
     """Add the arguments of ``reproduce``."""
     parser.add_argument(
-        "--out", metavar="DIR", default="results", help="output folder (default: results)"
+        "--out",
+        metavar="DIR",
+        default="results/reproduce",
+        help="output folder, replaced whole when the reproduction succeeds "
+        "(default: results/reproduce)",
     )
     parser.add_argument(
         "--jobs",
@@ -39,18 +45,19 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "reproduce"
 
 def run(args: argparse.Namespace) -> int:
     """Check the arguments, then run :func:`reproduce`."""
-    out = Path(args.out)
+    out = check_output_folder(args.out, "--out")
     if args.jobs < 1:
-        raise ConfigError(f"--jobs {args.jobs} must be >= 1")
-    if args.duration is not None and not args.duration > 0:
-        raise ConfigError(f"--duration {args.duration} must be > 0 [s]")
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a folder; choose another path")
+        raise ConfigError(f"--jobs {args.jobs} must be >= 1", key="jobs")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise ConfigError(f"--duration {args.duration} must be a finite number > 0 [s]")
     figures = Path(args.figures) if args.figures else None
-    if figures is not None and figures.exists() and not figures.is_dir():
-        raise ConfigError(f"--figures {figures} exists and is not a folder")
+    if figures is not None:
+        check_writable_folder(figures, "--figures")
     docs = Path(args.docs) if args.docs else None
-    if docs is not None and (not docs.is_file() or BEGIN not in docs.read_text()):
-        raise ConfigError(f"--docs {docs} must be an existing file with a {BEGIN} ... {END} block")
-    out.mkdir(parents=True, exist_ok=True)
+    if docs is not None:
+        if not docs.is_file() or BEGIN not in docs.read_text(errors="replace"):
+            raise ConfigError(
+                f"--docs {docs} must be an existing file with a {BEGIN} ... {END} block"
+            )
+        check_writable_folder(docs.parent, "--docs")
     return reproduce(out, args.jobs, args.duration, figures_dir=figures, docs=docs)

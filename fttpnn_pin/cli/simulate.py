@@ -11,15 +11,16 @@ import argparse
 import dataclasses
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 from ..control.registry import CONTROLLERS
-from ..errors import ConfigError
+from ..errors import SimulationDiverged
+from ..files import atomic_write_text, check_output_folder, json_text, staged_folder
 from ..scenario.core import Scenario, apply_overrides, load_scenario
 from ..scenario.resolve import arm_for
-from ..sim.loop import simulate
-from ..sim.metrics import summarize
+from ..sim.loop import run_prepared
+from ..sim.metrics import scenario_divergence, summarize
+from ..sim.setup import check_memory, prepare
 from .options import add_arm_options, arm_config_from_args
 
 __all__ = ["add_run_options", "configure_parser", "format_table", "run", "run_controllers"]
@@ -74,24 +75,35 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
-    """A plain-text table of summaries, one row per controller."""
+    """A plain-text table of summaries, one row per controller (a diverged run says where)."""
     head = ["controller", *(label for _, label, _ in _COLUMNS)]
-    rows = []
+    rows: list[list[str]] = []
+    notes: dict[int, str] = {}
     for s in summaries:
         cells = [str(s["controller"])]
-        for key, _, fmt in _COLUMNS:
-            v = s.get(key)
-            cells.append(
-                "never"
-                if v is None and key == "settling_time"
-                else "-"
-                if v is None
-                else fmt.format(v)
-            )
+        if s.get("diverged"):
+            d = s["diverged"]
+            notes[len(rows)] = f"diverged at t = {d['time']:.4g} s ({d['reason']})"
+            cells += [""] * len(_COLUMNS)
+        else:
+            for key, _, fmt in _COLUMNS:
+                v = s.get(key)
+                cells.append(
+                    "never"
+                    if v is None and key == "settling_time"
+                    else "-"
+                    if v is None
+                    else fmt.format(v)
+                )
         rows.append(cells)
     widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    lines = ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in [head, *rows]]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines = ["  ".join(c.rjust(w) for c, w in zip(head, widths, strict=True))]
+    lines.append("  ".join("-" * w for w in widths))
+    for k, r in enumerate(rows):
+        if k in notes:
+            lines.append(r[0].rjust(widths[0]) + "  " + notes[k])
+        else:
+            lines.append("  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)))
     return "\n".join(lines)
 
 
@@ -112,34 +124,54 @@ def _progress(label: str) -> Callable[[float], None]:
 def run_controllers(args: argparse.Namespace, names: Sequence[str], per_controller: bool) -> int:
     """Simulate each controller of ``names`` on the options' scenario, save, print the table.
 
+    Everything that can be refused is refused before the first step: the scenario, the
+    output folder, each controller's setup (reach, singularities, (14)), the memory the runs
+    need. The results folder is written under a staging name and moved into place whole.
+
     Args:
         args: parsed options of :func:`add_run_options`.
         names: controllers to run, in order.
-        per_controller: save each run into ``OUT/<controller>/`` (else into ``OUT``).
+        per_controller: ``compare``: each run in ``OUT/<controller>/``, and a run that
+            diverges is a row of the table (its folder holds only ``summary.json``); else
+            ``simulate``: one run in ``OUT``, and a divergence is an error.
     """
     scenario = scenario_from_args(args)
-    out = Path(args.out or f"results/{args.command}")
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out} exists and is not a folder; choose another path")
+    out = check_output_folder(args.out or f"results/{args.command}", "--out")
     arm = arm_for(scenario)
+    prepared = {name: prepare(scenario, name, arm) for name in names}
+    check_memory(scenario, arm, runs=len(names) if args.plot else 1)
     summaries, runs = [], {}
-    for name in names:
-        result = simulate(scenario, name, arm=arm, progress=_progress(name))
-        summary = summarize(result)
-        path = result.save(out / name if per_controller else out, summary)
-        summaries.append(summary)
-        if args.plot:
-            runs[name] = result
-        print(
-            f"{name}: {result.meta['duration']:.4g} s simulated "
-            f"in {result.wall_time:.2f} s -> {path}"
-        )
-    print(format_table(summaries))
-    if args.plot:
-        from ..viz.any_arm import write_figures  # matplotlib only when asked for
+    with staged_folder(out, f"fttpnn-pin {args.command}") as stage:
+        for name in names:
+            target = stage / name if per_controller else stage
+            try:
+                result = run_prepared(prepared[name], progress=_progress(name))
+            except SimulationDiverged as exc:
+                if not per_controller:
+                    raise
+                summary: Mapping[str, Any] = scenario_divergence(scenario, name, exc)
+                target.mkdir(parents=True, exist_ok=True)
+                atomic_write_text(target / "summary.json", json_text(summary))
+                print(f"{name}: diverged at t = {exc.time:.4g} s ({exc.reason})")
+                summaries.append(summary)
+                continue
+            summary = summarize(result)
+            result.save(target, summary)
+            summaries.append(summary)
+            if args.plot:
+                runs[name] = result
+            print(
+                f"{name}: {result.meta['duration']:.4g} s simulated "
+                f"in {result.wall_time:.2f} s -> {out / target.relative_to(stage) / 'run.npz'}"
+            )
+        if args.plot and runs:
+            from ..viz.any_arm import write_figures  # matplotlib only when asked for
 
-        for path in write_figures(runs, out):
-            print(f"figure: {path}")
+            figures = write_figures(runs, stage)
+    print(format_table(summaries))
+    if args.plot and runs:
+        for path in figures:
+            print(f"figure: {out / path.relative_to(stage)}")
     return 0
 
 

@@ -17,7 +17,7 @@ from ..model.params import derive_paper_params
 from ..scenario.parts import ArmConfig
 from ..scenario.resolve import load_arm_config
 from ..validate.report import format_report
-from ..validate.session import validate_arm
+from ..validate.session import MAX_SAMPLES, validate_arm
 from .options import add_arm_options, arm_config_from_args
 
 __all__ = ["configure_parser", "run"]
@@ -42,8 +42,15 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "validate")
 def run(args: argparse.Namespace) -> int:
     """Run ``validate``: 0 when everything passes, 1 on any mismatch."""
     config = arm_config_from_args(ArmConfig(), args)
-    if args.samples <= 0:  # before loading: the cheaper error first
-        raise ConfigError(f"--samples must be positive, got {args.samples}", key="samples")
+    if args.samples < 1:  # before loading: the cheaper error first
+        raise ConfigError(f"--samples {args.samples} must be at least 1", key="samples")
+    if args.samples > MAX_SAMPLES:
+        raise ConfigError(
+            f"--samples {args.samples} must be in 1 .. {MAX_SAMPLES:,} (about half a millisecond "
+            f"a state: {MAX_SAMPLES:,} take minutes, {args.samples:,} would take "
+            f"~{args.samples * 5e-4 / 3600:.3g} h)",
+            key="samples",
+        )
     arm = load_arm_config(config)
     if arm.n != 2 and args.params == "paper":
         raise ModelError(

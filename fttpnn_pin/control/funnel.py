@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, FunnelViolationError
+from ..values import check_fields, require_positive
 
 __all__ = ["Funnel", "FunnelParams"]
 
@@ -50,11 +51,8 @@ class FunnelParams:
     eta_hi: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("T", "beta0", "beta_inf", "L1", "L2", "eta_lo", "eta_hi"):
-            if not math.isfinite(getattr(self, name)):
-                raise ConfigError(f"funnel.{name} must be finite", key=f"funnel.{name}")
-        if self.T <= 0:
-            raise ConfigError(f"funnel.T = {self.T} must be > 0 [s]", key="funnel.T")
+        check_fields(self, "funnel")
+        require_positive(self, "funnel", "T")
         if not self.beta0 > self.beta_inf > 0:
             raise ConfigError(
                 f"funnel needs beta0 > beta_inf > 0 (12), got beta0 = {self.beta0}, "
@@ -76,11 +74,7 @@ class FunnelParams:
                 "unbounded at t = T",
                 key="funnel.L2",
             )
-        if self.eta_lo <= 0 or self.eta_hi <= 0:
-            raise ConfigError(
-                f"funnel.eta_lo and funnel.eta_hi must be > 0, got {self.eta_lo}, {self.eta_hi}",
-                key="funnel.eta_lo",
-            )
+        require_positive(self, "funnel", "eta_lo", "eta_hi")
 
 
 class Funnel:

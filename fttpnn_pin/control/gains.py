@@ -6,31 +6,11 @@ justification are in docs/controller.md ("Baselines, chosen fairly").
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-from ..errors import ConfigError
+from ..values import check_fields, require, require_positive
 
 __all__ = ["CtcGains", "FttpnnGains", "PidGains", "RobustGains"]
-
-
-def _check_positive(
-    obj: object, section: str, allow_zero: tuple[str, ...] = (), signed: tuple[str, ...] = ()
-) -> None:
-    for f in fields(obj):  # type: ignore[arg-type]
-        value = getattr(obj, f.name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            continue
-        if f.name in signed:
-            if not math.isfinite(value):
-                raise ConfigError(f"{section}.{f.name} must be finite", key=f"{section}.{f.name}")
-            continue
-        ok = value >= 0 if f.name in allow_zero else value > 0
-        if not (math.isfinite(value) and ok):
-            need = ">= 0" if f.name in allow_zero else "> 0"
-            raise ConfigError(
-                f"{section}.{f.name} = {value} must be finite and {need}", key=f"{section}.{f.name}"
-            )
 
 
 @dataclass(frozen=True)
@@ -68,20 +48,16 @@ class FttpnnGains:
     leakage: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_positive(
-            self,
-            "fttpnn",
-            allow_zero=("Es", "A", "B", "C", "leakage"),
-            signed=("centre_min", "centre_max"),
+        check_fields(self, "fttpnn")
+        require_positive(self, "fttpnn", "K", "Lambda", "width")
+        require_positive(self, "fttpnn", "Es", "A", "B", "C", "leakage", allow_zero=True)
+        require(self.nodes >= 1, "fttpnn.nodes", self.nodes, "an integer >= 1")
+        require(
+            self.centre_max >= self.centre_min,
+            "fttpnn.centre_max",
+            self.centre_max,
+            f"a number >= fttpnn.centre_min = {self.centre_min}",
         )
-        if not isinstance(self.nodes, int) or self.nodes < 1:
-            raise ConfigError(
-                f"fttpnn.nodes = {self.nodes} must be an integer >= 1", key="fttpnn.nodes"
-            )
-        if not self.centre_max >= self.centre_min:
-            raise ConfigError(
-                "fttpnn.centre_max must be >= fttpnn.centre_min", key="fttpnn.centre_max"
-            )
 
 
 @dataclass(frozen=True)
@@ -99,7 +75,9 @@ class PidGains:
     kd: float = 30.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, "pid", allow_zero=("ki", "kd"))
+        check_fields(self, "pid")
+        require_positive(self, "pid", "kp")
+        require_positive(self, "pid", "ki", "kd", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -117,7 +95,9 @@ class RobustGains:
     Es: float = 0.5
 
     def __post_init__(self) -> None:
-        _check_positive(self, "robust", allow_zero=("Es",))
+        check_fields(self, "robust")
+        require_positive(self, "robust", "K", "Lambda")
+        require_positive(self, "robust", "Es", allow_zero=True)
 
 
 @dataclass(frozen=True)
@@ -135,4 +115,5 @@ class CtcGains:
     kd: float = 30.0
 
     def __post_init__(self) -> None:
-        _check_positive(self, "ctc")
+        check_fields(self, "ctc")
+        require_positive(self, "ctc", "kp", "kd")

@@ -16,9 +16,10 @@ from .analytic import (
     mass_matrix,
     reachable_annulus,
 )
-from .arm import PAPER_GRAVITY, PAPER_TIP_FRAME, Arm, load_arm, paper_urdf
+from .arm import PAPER_GRAVITY, PAPER_TIP_FRAME, Arm, check_task_rank, load_arm, paper_urdf
 from .ik import solve_position
 from .params import PlanarGeometry, analytic_form_gaps, derive_paper_params, planar_geometry
+from .plausibility import TRIANGLE_TOL, check_mass_matrix, inspect_urdf
 from .urdf import (
     add_offset_frame,
     check_joints,
@@ -42,6 +43,7 @@ __all__ = [
     "PAPER_GRAVITY",
     "PAPER_PARAMS",
     "PAPER_TIP_FRAME",
+    "TRIANGLE_TOL",
     "Arm",
     "PaperParams",
     "PlanarGeometry",
@@ -50,10 +52,13 @@ __all__ = [
     "analytic_form_gaps",
     "analytic_workspace_dynamics",
     "check_joints",
+    "check_mass_matrix",
+    "check_task_rank",
     "coriolis_matrix",
     "derive_paper_params",
     "forward_kinematics",
     "gravity_vector",
+    "inspect_urdf",
     "inverse_kinematics",
     "jacobian",
     "jacobian_dot",

@@ -20,9 +20,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
+from .plausibility import check_mass_matrix
 from .urdf import (
     add_offset_frame,
     check_joints,
+    joint_axes_world,
     lock_joints,
     parse_gravity,
     parse_urdf,
@@ -34,6 +36,7 @@ __all__ = [
     "PAPER_GRAVITY",
     "PAPER_TIP_FRAME",
     "Arm",
+    "check_task_rank",
     "load_arm",
     "paper_urdf",
 ]
@@ -191,6 +194,7 @@ def load_arm(
     if joints:
         model, visual = lock_joints(model, visual, joints, locked_q, path)
     check_joints(model, path)
+    check_mass_matrix(model, path)
     if tip_frame is None:
         tip_frame = PAPER_TIP_FRAME if model.existFrame(PAPER_TIP_FRAME) else model.frames[-1].name
     if not model.existFrame(tip_frame):
@@ -201,7 +205,7 @@ def load_arm(
     if gravity is None:
         gravity = PAPER_GRAVITY if shipped else tuple(model.gravity.linear)
     model.gravity.linear = parse_gravity(gravity)
-    return Arm(
+    arm = Arm(
         model=model,
         urdf_path=path.resolve(),
         tip_frame=tip_frame,
@@ -209,4 +213,38 @@ def load_arm(
         rows=workspace_rows(model, path),
         visual_model=visual,
         package_dirs=package_dirs,
+    )
+    return arm
+
+
+def check_task_rank(arm: Arm, samples: int = 16, seed: int = 0) -> None:
+    """Refuse an arm whose workspace Jacobian is rank-deficient at every configuration tried.
+
+    A workspace controller divides by J (eqs. (51)-(53)); an arm that cannot move its tip in
+    some direction anywhere (three parallel joint axes for a 3-D task, a tip frame on the
+    last joint's axis) is no arm for it. Checked before a run, not on loading: such an arm
+    can still be drawn or replayed.
+
+    Raises:
+        ModelError: with the rank found, the task's rows and the joint axes.
+    """
+    data = arm.new_data()
+    rng = np.random.default_rng(seed)
+    zero = np.zeros(arm.n)
+    best = 0
+    for _ in range(samples):
+        q = rng.uniform(-np.pi, np.pi, arm.n)
+        _x, _dx, J, _Jd = arm.kinematics(data, q, zero)
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * max(1.0, float(sv[0]))))
+        best = max(best, rank)
+        if rank == arm.m:
+            return
+    axes = np.round(joint_axes_world(arm.model), 6).tolist()
+    rows = ", ".join("xyz"[r] for r in arm.rows)
+    raise ModelError(
+        f"{arm.urdf_path}: the tip's workspace Jacobian (rows {rows})"
+        f" has rank {best} < {arm.m} at every configuration tried (joint axes {axes}); a "
+        f"{arm.m}-D position task needs joints that move the tip in {arm.m} directions: choose "
+        "another tip frame (arm.tip_frame, arm.tip_offset) or other joints (arm.joints)"
     )

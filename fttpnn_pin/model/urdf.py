@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
+from .plausibility import inspect_urdf
 
 __all__ = [
     "add_offset_frame",
@@ -91,6 +92,7 @@ def parse_urdf(
         raise ModelError(f"{path} is a directory, not a URDF file; give the .urdf file in it")
     if not path.is_file():
         raise ModelError(f"URDF file not found: {path}; give an existing file with --urdf")
+    unreadable = inspect_urdf(path)  # before Pinocchio: a file that describes no body is refused
     package_dirs: tuple[str, ...] = ()
     error: Exception | None = None
     parsed: tuple[pin.Model, pin.GeometryModel | None, tuple[str, ...]]
@@ -118,6 +120,10 @@ def parse_urdf(
         found = [ln.split(":", 1)[1].strip() for ln in said.splitlines() if ln.startswith("Error:")]
         detail = f" ({found[0]})" if found else ""
         raise ModelError(f"cannot parse URDF {path}: {first}{detail}") from None
+    if unreadable is not None:  # Pinocchio read what yourdfpy could not: say so, do not guess
+        raise ModelError(
+            f"cannot check URDF {path}: yourdfpy cannot read it ({unreadable}); fix the file"
+        )
     if said:
         sys.stderr.write(said)
     return parsed

@@ -17,6 +17,7 @@ from typing import Any
 from ..control.funnel import FunnelParams
 from ..control.gains import CtcGains, FttpnnGains, PidGains, RobustGains
 from ..errors import ConfigError
+from ..values import describe, normalise
 from .parts import ArmConfig, Evaluation, Guard, InitialState, Payload, Timing
 from .trajectory import Circle
 
@@ -81,31 +82,12 @@ SECTIONS: dict[str, type] = {
 """Scenario section name -> the frozen dataclass it is read into (its keys are its fields)."""
 
 
-def _coerce(cls: type, key: str, value: Any) -> Any:
-    """TOML value -> dataclass field value (lists to tuples, ints to floats where due)."""
-    default = next(f for f in dataclasses.fields(cls) if f.name == key).default
-    if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
-        return tuple(value)
-    if isinstance(value, list):
-        try:
-            return tuple(float(v) for v in value)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{cls.__name__}.{key} must be a list of numbers", key=key) from None
-    if isinstance(default, bool) or isinstance(value, bool):
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key} must be true or false, got {value!r}", key=key)
-        return value
-    if isinstance(default, float) and isinstance(value, int):
-        return float(value)
-    return value
-
-
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     """Build a :class:`Scenario` from a TOML-shaped dict; unknown keys are errors."""
     kwargs: dict[str, Any] = {}
     for section, value in data.items():
         if section == "name":
-            kwargs["name"] = str(value)
+            kwargs["name"] = normalise(str, value, "name")
             continue
         if section not in SECTIONS:
             raise ConfigError(
@@ -113,7 +95,11 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
                 key=section,
             )
         if not isinstance(value, dict):
-            raise ConfigError(f"scenario section '{section}' must be a table", key=section)
+            raise ConfigError(
+                f"{section} = {describe(value)}: expected a table [{section}] of keys "
+                f"(e.g. {section}.{dataclasses.fields(SECTIONS[section])[0].name} = ...)",
+                key=section,
+            )
         cls = SECTIONS[section]
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(value) - names)
@@ -124,7 +110,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
                 key=f"{section}.{unknown[0]}",
             )
         try:
-            kwargs[section] = cls(**{k: _coerce(cls, k, v) for k, v in value.items()})
+            kwargs[section] = cls(**value)
         except TypeError as exc:
             raise ConfigError(f"[{section}]: {exc}", key=section) from None
     return Scenario(**kwargs)
@@ -170,7 +156,14 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
                 f"scenario file not found: {p}; give a TOML file or one of: "
                 f"{', '.join(shipped_scenarios())}"
             )
-        text, where = p.read_text(), str(p)
+        try:
+            text, where = p.read_bytes().decode("utf-8"), str(p)
+        except UnicodeDecodeError as exc:
+            raise ConfigError(
+                f"{p} is not UTF-8 text (byte {exc.start}); save the scenario as UTF-8 TOML"
+            ) from None
+        except OSError as exc:
+            raise ConfigError(f"cannot read scenario file {p}: {exc.strerror}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -6,10 +6,9 @@ holds one of each (with the funnel, the trajectory and the gains).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from ..errors import ConfigError
+from ..values import check_fields, require, require_positive
 
 __all__ = ["ArmConfig", "Evaluation", "Guard", "InitialState", "Payload", "Timing"]
 
@@ -35,10 +34,10 @@ class ArmConfig:
     locked_q: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.gravity and (len(self.gravity) != 3 or not all(map(math.isfinite, self.gravity))):
-            raise ConfigError(
-                f"arm.gravity must be 3 finite numbers, got {list(self.gravity)}", key="arm.gravity"
-            )
+        check_fields(self, "arm")
+        for name in ("gravity", "tip_offset"):
+            value = getattr(self, name)
+            require(len(value) in (0, 3), f"arm.{name}", value, "3 numbers [x, y, z], or none")
 
 
 @dataclass(frozen=True)
@@ -57,12 +56,13 @@ class InitialState:
     q_guess: tuple[float, ...] = (0.0, 1.0)
 
     def __post_init__(self) -> None:
-        if len(self.dx0) != len(self.x0):
-            raise ConfigError(
-                "initial.dx0 must have as many components as initial.x0", key="initial.dx0"
-            )
-        if not all(map(math.isfinite, (*self.x0, *self.dx0, *self.q_guess))):
-            raise ConfigError("initial.x0, dx0 and q_guess must be finite", key="initial")
+        check_fields(self, "initial")
+        require(
+            len(self.dx0) == len(self.x0),
+            "initial.dx0",
+            self.dx0,
+            f"as many components as initial.x0 = {list(self.x0)} (one per workspace coordinate)",
+        )
 
 
 @dataclass(frozen=True)
@@ -82,19 +82,15 @@ class Timing:
     model_log_period: float = 1e-3
 
     def __post_init__(self) -> None:
-        for name in ("duration", "control_period", "model_log_period"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"timing.{name} = {value} must be > 0 [s]", key=f"timing.{name}")
-        if self.control_period > self.duration:
-            raise ConfigError(
-                "timing.control_period must not exceed timing.duration", key="timing.control_period"
-            )
-        if not isinstance(self.plant_substeps, int) or self.plant_substeps < 1:
-            raise ConfigError(
-                f"timing.plant_substeps = {self.plant_substeps} must be an integer >= 1",
-                key="timing.plant_substeps",
-            )
+        check_fields(self, "timing")
+        require_positive(self, "timing", "duration", "control_period", "model_log_period")
+        require(
+            self.control_period <= self.duration,
+            "timing.control_period",
+            self.control_period,
+            f"at most timing.duration = {self.duration} [s]",
+        )
+        require(self.plant_substeps >= 1, "timing.plant_substeps", self.plant_substeps, ">= 1")
 
     @property
     def steps(self) -> int:
@@ -115,8 +111,8 @@ class Guard:
     max_joint_speed: float = 1e4
 
     def __post_init__(self) -> None:
-        if not (self.max_torque > 0 and self.max_joint_speed > 0):
-            raise ConfigError("guard limits must be > 0", key="guard")
+        check_fields(self, "guard")
+        require_positive(self, "guard", "max_torque", "max_joint_speed")
 
 
 @dataclass(frozen=True)
@@ -130,10 +126,8 @@ class Evaluation:
     band: float = 0.03
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.band) and self.band > 0):
-            raise ConfigError(
-                f"evaluation.band = {self.band} must be > 0 [m]", key="evaluation.band"
-            )
+        check_fields(self, "evaluation")
+        require_positive(self, "evaluation", "band")
 
 
 @dataclass(frozen=True)
@@ -152,7 +146,5 @@ class Payload:
     time: float = 4.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.mass) and self.mass >= 0):
-            raise ConfigError(f"payload.mass = {self.mass} must be >= 0 [kg]", key="payload.mass")
-        if not (math.isfinite(self.time) and self.time >= 0):
-            raise ConfigError(f"payload.time = {self.time} must be >= 0 [s]", key="payload.time")
+        check_fields(self, "payload")
+        require_positive(self, "payload", "mass", "time", allow_zero=True)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..values import check_fields, require, require_positive
 
 __all__ = ["Circle"]
 
@@ -38,18 +39,14 @@ class Circle:
     v: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
+        check_fields(self, "trajectory")
         m = len(self.centre)
-        if m < 2 or not all(math.isfinite(c) for c in self.centre):
-            raise ConfigError(
-                f"trajectory.centre must hold >= 2 finite numbers, got {list(self.centre)}",
-                key="trajectory.centre",
-            )
-        if not (math.isfinite(self.radius) and self.radius > 0):
-            raise ConfigError(
-                f"trajectory.radius = {self.radius} must be > 0 [m]", key="trajectory.radius"
-            )
-        if not (math.isfinite(self.angular_rate) and math.isfinite(self.phase)):
-            raise ConfigError("trajectory.angular_rate and phase must be finite", key="trajectory")
+        require(m in (2, 3), "trajectory.centre", self.centre, "2 or 3 numbers [m]")
+        require_positive(self, "trajectory", "radius")
+        for name in ("u", "v"):
+            value = getattr(self, name)
+            if value is not None:
+                require(len(value) == m, f"trajectory.{name}", value, f"{m} numbers, as the centre")
         u, v = self.directions()
         if (
             abs(np.linalg.norm(u) - 1) > 1e-9

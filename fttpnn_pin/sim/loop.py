@@ -7,9 +7,10 @@ controller's own state (network weights, integrators) advances once per period. 
 non-finite or absurd torque or joint speed stops the run with :class:`SimulationDiverged`
 naming the time.
 
-:func:`simulate` is three steps: :func:`prepare` (everything that can be refused is checked
-here, before the first step), :func:`run_loop` (the step loop), :func:`finish` (the
-:class:`~fttpnn_pin.sim.results.Run` and its meta).
+:func:`simulate` is three steps: :func:`~fttpnn_pin.sim.setup.prepare` (everything that can
+be refused is checked there, before the first step), :func:`run_loop` (the step loop),
+:func:`finish` (the :class:`~fttpnn_pin.sim.results.Run` and its meta). A divergence gets a
+hint from :func:`~fttpnn_pin.sim.diagnosis.divergence_hint`.
 """
 
 from __future__ import annotations
@@ -22,104 +23,19 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..control.base import Controller, Reference
-from ..control.funnel import Funnel
-from ..control.registry import build_controller, controller_info
-from ..errors import ConfigError, SimulationDiverged
+from ..errors import SimulationDiverged
 from ..model.arm import Arm
-from ..model.ik import solve_position
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario, scenario_to_dict
-from ..scenario.resolve import arm_for
-from .path_check import check_path
+from .diagnosis import divergence_hint
 from .plant import Plant
 from .recorder import Recorder
 from .results import Run
+from .setup import Prepared, prepare
 
-__all__ = ["Prepared", "finish", "make_reference", "prepare", "run_loop", "simulate"]
+__all__ = ["LoopResult", "finish", "run_loop", "run_prepared", "simulate"]
 
 ProgressFn = Callable[[float], None]
-
-
-def make_reference(scenario: Scenario, funnel: Funnel | None = None) -> Reference:
-    """Precompute x_d, its derivatives and the funnel at every control instant.
-
-    Args:
-        scenario: the run's scenario.
-        funnel: the run's funnel; None builds one from ``scenario.funnel``.
-    """
-    timing = scenario.timing
-    ts = timing.control_period
-    t = np.arange(timing.steps + 1) * ts
-    xd, dxd, ddxd = scenario.trajectory.evaluate(t)
-    beta, beta_dot = (funnel or Funnel(scenario.funnel)).schedule(t)
-    return Reference(
-        t=t, xd=xd, dxd=dxd, ddxd=ddxd, beta=beta, beta_dot=beta_dot, control_period=ts
-    )
-
-
-def _one_lap(scenario: Scenario) -> float:
-    """Time of one lap of the reference circle [s] (it repeats after that)."""
-    w = abs(scenario.trajectory.angular_rate)
-    return 2 * np.pi / w if w > 0 else 0.0
-
-
-def _initial_state(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
-    init = scenario.initial
-    if len(init.x0) != arm.m:
-        raise ConfigError(
-            f"initial.x0 has {len(init.x0)} components but the arm controls {arm.m} "
-            f"(world axes {list(arm.rows)})",
-            key="initial.x0",
-        )
-    q0 = solve_position(arm, np.asarray(init.x0), np.asarray(init.q_guess))
-    _x, _dx, J, _Jd = arm.kinematics(arm.new_data(), q0, np.zeros(arm.n))
-    dq0 = np.linalg.solve(J, np.asarray(init.dx0, dtype=float))
-    return q0, dq0
-
-
-@dataclass(frozen=True, eq=False)
-class Prepared:
-    """A run ready to start: everything checked, nothing stepped.
-
-    Attributes:
-        scenario: what runs.
-        controller_name: the registry name of the controller.
-        arm: the arm (its model is the nominal one the controller's kinematics use).
-        funnel: the run's funnel (12)-(19), built once.
-        reference: x_d and beta at every control instant.
-        controller: the controller, started.
-        q0: initial joint angles [rad].
-        dq0: initial joint velocities [rad/s].
-    """
-
-    scenario: Scenario
-    controller_name: str
-    arm: Arm
-    funnel: Funnel
-    reference: Reference
-    controller: Controller
-    q0: np.ndarray
-    dq0: np.ndarray
-
-
-def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = None) -> Prepared:
-    """Check and set up one run (see :func:`simulate` for what is refused)."""
-    info = controller_info(controller)
-    arm = arm or arm_for(scenario)
-    if arm.m != arm.n:
-        raise ConfigError(
-            f"the arm has {arm.n} joints but {arm.m} workspace coordinates; J must be square"
-        )
-    funnel = Funnel(scenario.funnel)
-    ref = make_reference(scenario, funnel)
-    ctrl = build_controller(info.name, getattr(scenario, info.name), funnel, arm)
-    q, dq = _initial_state(scenario, arm)
-    check_path(arm, scenario.trajectory, q, min(ref.t[-1], _one_lap(scenario)))
-    if info.name == "fttpnn" and scenario.fttpnn.transform:
-        funnel.check_initial(ref.xd[0] - arm.tip_position(arm.new_data(), q))
-    ctrl.start(ref, q)
-    return Prepared(scenario, info.name, arm, funnel, ref, ctrl, q, dq)
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,5 +155,17 @@ def simulate(
         FunnelViolationError: FTTP-NN and e(0) breaks (14).
         SimulationDiverged: non-finite or absurd torque or state, with the time.
     """
-    prepared = prepare(scenario, controller, arm)
-    return finish(prepared, run_loop(prepared, progress))
+    return run_prepared(prepare(scenario, controller, arm), progress)
+
+
+def run_prepared(run: Prepared, progress: ProgressFn | None = None) -> Run:
+    """Step a :func:`~fttpnn_pin.sim.setup.prepare`-d run and finish it.
+
+    Raises:
+        SimulationDiverged: with a hint from what was tried (the period, gains, arm scale).
+    """
+    try:
+        looped = run_loop(run, progress)
+    except SimulationDiverged as exc:
+        raise exc.with_hint(divergence_hint(run)) from None
+    return finish(run, looped)

@@ -7,13 +7,23 @@ All errors are e = x_d - x at the control instants. ``band`` is the paper's 0.03
 from __future__ import annotations
 
 import math
-from typing import TypedDict
+from typing import Any, TypedDict
 
 import numpy as np
 
+from ..errors import SimulationDiverged
+from ..scenario.core import Scenario
 from .results import Run
 
-__all__ = ["BAND", "EstimateErrors", "RunSummary", "settling_time", "summarize"]
+__all__ = [
+    "BAND",
+    "Divergence",
+    "EstimateErrors",
+    "RunSummary",
+    "scenario_divergence",
+    "settling_time",
+    "summarize",
+]
 
 BAND = 0.03
 """The steady-state error bound of Section 3.1, condition (2) [m]."""
@@ -48,6 +58,34 @@ class RunSummary(TypedDict):
     time_outside_funnel: float
     first_violation_time: float | None
     estimate_errors_after_T: EstimateErrors | None
+
+
+class Divergence(TypedDict):
+    """Where and why a run stopped (see :class:`~fttpnn_pin.errors.SimulationDiverged`)."""
+
+    time: float
+    step: int
+    reason: str
+    hint: str
+
+
+def scenario_divergence(
+    scenario: Scenario, controller: str, exc: SimulationDiverged
+) -> dict[str, Any]:
+    """The ``summary.json`` of a run that diverged: what it was, and ``diverged``.
+
+    A divergence is a result: in ``compare``, ``reproduce`` and studies the run's folder holds
+    this summary (and no ``run.npz``); every metric is absent.
+    """
+    timing = scenario.timing
+    return {
+        "controller": controller,
+        "control_period": timing.control_period,
+        "plant_substeps": timing.plant_substeps,
+        "duration": timing.duration,
+        "preset_time": scenario.funnel.T,
+        "diverged": Divergence(time=exc.time, step=exc.step, reason=exc.reason, hint=exc.hint),
+    }
 
 
 def settling_time(t: np.ndarray, err_inf: np.ndarray, band: float) -> float | None:

@@ -40,7 +40,7 @@ if TYPE_CHECKING:
 
     from .metrics import RunSummary
 
-__all__ = ["REQUIRED_ARRAYS", "Run", "load_run"]
+__all__ = ["REQUIRED_ARRAYS", "Run", "check_layout", "load_run"]
 
 REQUIRED_ARRAYS: tuple[str, ...] = (
     "t",
@@ -76,9 +76,7 @@ class Run:
     wall_time: float | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
-        missing = [k for k in REQUIRED_ARRAYS if k not in self.arrays]
-        if missing:
-            raise RunFileError(f"run is missing arrays {missing}")
+        check_layout(self.arrays, self.meta)
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -139,6 +137,57 @@ class Run:
         return npz
 
 
+_JOINT_ARRAYS = ("q", "dq", "tau")
+_TASK_ARRAYS = ("x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi", "eps")
+_MODEL_ARRAYS = {"Hx": 2, "Cx": 2, "gx": 1}  # name -> trailing dimensions of size m
+
+
+def check_layout(arrays: Mapping[str, np.ndarray], meta: Any) -> None:
+    """Refuse run arrays and meta that are not a run's: every shape is checked against ``t``.
+
+    Raises:
+        RunFileError: naming the first array (or meta entry) that does not fit, and its shape.
+    """
+    if not isinstance(meta, dict):
+        raise RunFileError(f"the run's meta is {type(meta).__name__}, not an object; re-run it")
+    missing = [k for k in REQUIRED_ARRAYS if k not in arrays]
+    if missing:
+        raise RunFileError(f"run is missing arrays {missing}")
+    t = np.asarray(arrays["t"])
+    if t.ndim != 1 or t.size == 0:
+        raise RunFileError(f"the run's t has shape {t.shape}; it needs one or more instants")
+    rows = t.size
+
+    def bad(name: str, want: str) -> RunFileError:
+        return RunFileError(
+            f"the run's {name} has shape {np.shape(arrays[name])}, expected {want} "
+            f"(t has {rows} instants); the file is damaged: re-run the simulation"
+        )
+
+    joints = np.shape(arrays["q"])[1:] if np.ndim(arrays["q"]) == 2 else None
+    task = np.shape(arrays["x"])[1:] if np.ndim(arrays["x"]) == 2 else None
+    for names, width, label in ((_JOINT_ARRAYS, joints, "n"), (_TASK_ARRAYS, task, "m")):
+        for name in names:
+            shape = np.shape(arrays[name])
+            if width is None or len(shape) != 2 or shape[0] != rows or shape[1:] != width:
+                raise bad(name, f"({rows}, {label})")
+    if "t_model" in arrays:
+        k = np.shape(arrays["t_model"])
+        m = task[0] if task else 0
+        if len(k) != 1:
+            raise bad("t_model", "(K,)")
+        for name, dims in _MODEL_ARRAYS.items():
+            for kind in ("true", "hat"):
+                key = f"{name}_{kind}"
+                if key in arrays and np.shape(arrays[key]) != (k[0], *([m] * dims)):
+                    raise bad(key, f"({k[0]}{', m' * dims})")
+    if "controller" in meta and not isinstance(meta["controller"], str):
+        raise RunFileError(f"the run's meta controller = {meta['controller']!r} is not a name")
+    period = meta.get("control_period", 1.0)
+    if isinstance(period, bool) or not isinstance(period, (int, float)) or not period > 0:
+        raise RunFileError(f"the run's meta control_period = {period!r} is not a period [s]")
+
+
 def _write_npz(handle: IO[bytes], payload: Mapping[str, np.ndarray]) -> None:
     # np.savez stamps the current time into each zip member; a fixed date keeps the
     # same run byte-identical (determinism).
@@ -154,7 +203,8 @@ def load_run(path: str | Path) -> Run:
     """Load a ``run.npz`` (or the directory holding one).
 
     Raises:
-        RunFileError: missing file, not an npz, no ``meta``, or missing arrays.
+        RunFileError: missing file, not an npz, no ``meta`` object, missing arrays, or an
+            array whose shape does not fit ``t`` (:func:`check_layout`).
     """
     p = Path(path)
     if p.is_dir():
@@ -169,10 +219,16 @@ def load_run(path: str | Path) -> Run:
             if "meta" not in data.files:
                 raise RunFileError(f"{p} has no 'meta' entry; it was not written by fttpnn-pin")
             meta = json.loads(str(data["meta"]))
+            meta_ok = isinstance(meta, dict)
     except RunFileError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as exc:
         raise RunFileError(
             f"{p} is not a readable run file ({type(exc).__name__}); re-run the simulation"
         ) from None
-    return Run(arrays=arrays, meta=meta)
+    if not meta_ok:
+        raise RunFileError(f"{p}: its meta is not a JSON object; it was not written by fttpnn-pin")
+    try:
+        return Run(arrays=arrays, meta=meta)
+    except RunFileError as exc:
+        raise RunFileError(f"{p}: {exc}") from None

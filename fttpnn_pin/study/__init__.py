@@ -21,15 +21,7 @@ from .measure import (
     status,
     usable,
 )
-from .plan import (
-    ETA_VALUES,
-    PAYLOAD,
-    PERIOD_CONTROLLERS,
-    PERIODS,
-    T_VALUES,
-    Plan,
-    paper_plan,
-)
+from .plan import ETA_VALUES, PAYLOAD, PERIOD_CONTROLLERS, PERIODS, T_VALUES, Plan, paper_plan
 from .render import (
     BEGIN,
     END,

@@ -11,6 +11,7 @@ is left. Workers report progress as events through a queue; :class:`Progress` pr
 from __future__ import annotations
 
 import multiprocessing
+import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -22,7 +23,7 @@ from ..errors import FttpnnError, SimulationDiverged
 from ..files import atomic_write_text, json_text
 from ..scenario.core import Scenario
 from ..sim.loop import simulate
-from ..sim.metrics import summarize
+from ..sim.metrics import scenario_divergence, summarize
 from .measure import reduce_run, status
 
 __all__ = ["Progress", "RunFailedError", "RunSpec", "execute"]
@@ -61,6 +62,8 @@ _SINK: Callable[[Event], None] = _silent  # this process's event sink: a queue o
 def _init_worker(queue: Any) -> None:
     global _SINK
     _SINK = queue.put
+    # Ctrl-C reaches the whole process group: the parent stops the pool and says so once.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _write_json(path: Path, data: dict[str, Any]) -> None:
@@ -83,20 +86,11 @@ def _work(index: int, spec: RunSpec, scenario: Scenario, directory: str) -> dict
             scenario, spec.controller, progress=lambda f: _SINK(("progress", index, f))
         )
     except SimulationDiverged as exc:
-        summary = {
-            "run": _plain(spec),
-            "controller": spec.controller,
-            "control_period": scenario.timing.control_period,
-            "plant_substeps": scenario.timing.plant_substeps,
-            "duration": scenario.timing.duration,
-            "preset_time": scenario.funnel.T,
-            "diverged": {"time": exc.time, "step": exc.step, "reason": exc.reason},
-        }
+        summary = {"run": _plain(spec), **scenario_divergence(scenario, spec.controller, exc)}
         out.mkdir(parents=True, exist_ok=True)
         (out / "run.npz").unlink(missing_ok=True)  # a stale file from an earlier reproduce
         _write_json(out / "summary.json", summary)
-    except FttpnnError as exc:
-        # Re-raised as a plain-message error: the package's typed errors do not unpickle.
+    except FttpnnError as exc:  # the message says which run, wherever it ran
         raise RunFailedError(f"run {spec.name}: {exc}") from None
     else:
         summary = {

@@ -22,7 +22,7 @@ from typing import Any, TextIO
 
 from ..control.registry import CONTROLLERS
 from ..errors import FttpnnError
-from ..files import atomic_write_text, copy_file
+from ..files import atomic_write_text, check_output_folder, copy_file, staged_folder
 from ..scenario.core import apply_overrides, paper_scenario
 from .claims import evaluate_claims
 from .convergence import comparisons, sweep_note
@@ -131,10 +131,14 @@ def reproduce(
     docs: Path | None = None,
     stream: TextIO | None = None,
 ) -> int:
-    """Run the whole reproduction into ``out``.
+    """Run the whole reproduction into ``out``, which is replaced whole when it succeeds.
+
+    Everything is written under a staging name beside ``out`` and moved into place at the
+    end (:func:`fttpnn_pin.files.staged_folder`): a failed or interrupted reproduction leaves
+    an earlier ``out`` as it was.
 
     Args:
-        out: output folder (created).
+        out: output folder (checked with :func:`fttpnn_pin.files.check_output_folder`).
         jobs: worker processes (1: run in this process).
         duration: simulated time of every run [s]; None for the scenario's.
         figures_dir: also copy the figure PNGs there.
@@ -144,9 +148,6 @@ def reproduce(
     Returns:
         the exit code: 0, or 1 when the replay page could not be written.
     """
-    from ..sim.results import load_run
-    from . import report
-
     started = time.perf_counter()
     stream = sys.stderr if stream is None else stream
     base = paper_scenario()
@@ -154,6 +155,38 @@ def reproduce(
     extra = [] if duration is None else [f"timing.duration={duration!r}"]
     # Built (and validated) here, before any worker starts.
     scenarios = {s.name: apply_overrides(base, [*s.overrides, *extra]) for s in plan.runs}
+    command = "fttpnn-pin reproduce" + ("" if duration is None else f" --duration {duration:g}")
+    target = check_output_folder(out, "--out")
+    with staged_folder(target, command) as stage:
+        outcome = _reproduce_into(
+            stage, target, plan, scenarios, jobs, command, figures_dir, docs, stream, started
+        )
+    print(
+        f"reproduce: {len(plan.runs)} runs ({len(outcome['diverged'])} diverged), "
+        f"{outcome['figures']} figures, "
+        f"report {target / 'report.md'}; total wall time {time.perf_counter() - started:.1f} s",
+        file=stream,
+        flush=True,
+    )
+    return 1 if outcome["replay_failed"] else 0
+
+
+def _reproduce_into(
+    out: Path,
+    target: Path,
+    plan: Plan,
+    scenarios: dict[str, Any],
+    jobs: int,
+    command: str,
+    figures_dir: Path | None,
+    docs: Path | None,
+    stream: TextIO,
+    started: float,
+) -> dict[str, Any]:
+    """The reproduction written into ``out`` (the staging folder of ``target``)."""
+    from ..sim.results import load_run
+    from . import report
+
     runs_dir = out / "runs"
     progress = Progress([s.name for s in plan.runs], stream)
     summaries = execute(plan.runs, scenarios, runs_dir, jobs, progress)
@@ -164,7 +197,7 @@ def reproduce(
     needed = {*CONTROLLERS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs))}
     loaded = {n: load_run(runs_dir / n) for n in sorted(needed) if not summaries[n]["diverged"]}
     figures = _write_figures(plan, loaded, summaries, out, figures_dir)
-    print(f"figures: {len(figures)} written to {out}", file=stream, flush=True)
+    print(f"figures: {len(figures)} written to {target}", file=stream, flush=True)
     replay, note, failed = None, "not written: the FTTP-NN run diverged", False
     if "fttpnn" in loaded:
         replay, note, failed = _replay(loaded["fttpnn"], out / "replay_fttpnn.html")
@@ -176,7 +209,6 @@ def reproduce(
         report.period_table(plan.period_cases, summaries),
         report.convergence_table(compared),
     ]
-    command = "fttpnn-pin reproduce" + ("" if duration is None else f" --duration {duration:g}")
     info = {
         "command": command,
         "jobs": jobs,
@@ -191,11 +223,8 @@ def reproduce(
     if docs is not None:
         block = generated_block(tables, command)
         atomic_write_text(docs, splice_generated(docs.read_text(), block))
-    n_div = sum(1 for s in summaries.values() if s["diverged"])
-    print(
-        f"reproduce: {len(plan.runs)} runs ({n_div} diverged), {len(figures)} figures, "
-        f"report {out / 'report.md'}; total wall time {time.perf_counter() - started:.1f} s",
-        file=stream,
-        flush=True,
-    )
-    return 1 if failed else 0
+    return {
+        "diverged": [n for n, s in summaries.items() if s["diverged"]],
+        "figures": len(figures),
+        "replay_failed": failed,
+    }

@@ -16,6 +16,7 @@ from .report import format_report
 from .session import (
     DQ_RANGE,
     MAX_COND,
+    MAX_SAMPLES,
     Q_RANGE,
     TAU_RANGE,
     ParamRow,
@@ -34,6 +35,7 @@ __all__ = [
     "FD_RTOL",
     "FD_T_STEP",
     "MAX_COND",
+    "MAX_SAMPLES",
     "Q_RANGE",
     "RTOL",
     "TAU_RANGE",

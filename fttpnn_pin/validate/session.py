@@ -33,6 +33,7 @@ from .tolerances import CheckRow, finite_or_none
 __all__ = [
     "DQ_RANGE",
     "MAX_COND",
+    "MAX_SAMPLES",
     "Q_RANGE",
     "TAU_RANGE",
     "ParamRow",
@@ -40,6 +41,8 @@ __all__ = [
     "validate_arm",
 ]
 
+MAX_SAMPLES = 1_000_000
+"""Most random states one validation draws (about half a millisecond each)."""
 Q_RANGE = math.pi  # [rad]
 DQ_RANGE = 3.0  # [rad/s]
 TAU_RANGE = 50.0  # [N m]

@@ -3,7 +3,7 @@ and live or HTML playback."""
 
 from __future__ import annotations
 
-from .plan import ReplayPlan, load_run_arm, plan_replay
+from .plan import ReplayPlan, check_replay_size, load_run_arm, plan_replay
 from .play import LiveReplay, check_rates, play_live, write_html_replay
 from .scene import BACKGROUND_RGB, StaticWindow, build_scene, make_animation, show_frame
 from .server import LOOPBACK, MeshcatServer, start_server, stop_server
@@ -17,6 +17,7 @@ __all__ = [
     "StaticWindow",
     "build_scene",
     "check_rates",
+    "check_replay_size",
     "load_run_arm",
     "make_animation",
     "plan_replay",

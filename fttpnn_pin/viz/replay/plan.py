@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ...errors import RunFileError
+from ...errors import ConfigError, RunFileError
 from ...model.arm import Arm
 from ...sim.results import Run
+from ...sim.setup import available_memory
 
-__all__ = ["ReplayPlan", "load_run_arm", "plan_replay"]
+__all__ = ["ReplayPlan", "check_replay_size", "load_run_arm", "plan_replay"]
 
 _FOV_DEG = 75.0  # meshcat's default PerspectiveCamera
 _ASPECT = 4.0 / 3.0
@@ -89,6 +90,30 @@ def load_run_arm(run: Run) -> Arm:
     if np.shape(run.q)[1:] != (arm.n,) or np.shape(run.x)[1:] != (arm.m,):
         raise RunFileError(f"the run's q/x shapes do not fit {arm.urdf_path} ({arm.n} joints)")
     return arm
+
+
+_FIXED_BYTES = 8e6
+"""Memory a replay takes whatever its length [bytes]: meshcat's viewer and the scene."""
+_FRAME_OBJECT_BYTES = 1e3
+"""Memory per frame and animated object (measured: ~0.8 kB; 6 visuals, 5.4 kB a frame)."""
+
+
+def check_replay_size(frames: int, objects: int, fps: float, speed: float) -> None:
+    """Refuse, before anything is built, a replay whose animation would not fit in memory.
+
+    Raises:
+        ConfigError: with the frames, the memory needed and available, and how to shrink it.
+    """
+    need = _FIXED_BYTES + frames * (objects + 2) * _FRAME_OBJECT_BYTES
+    have = available_memory()
+    if have is None or need <= 0.5 * have:
+        return
+    raise ConfigError(
+        f"a replay at --speed {speed:g} and --fps {fps:g} has {frames:,} frames, which need "
+        f"about {need / 2**30:.3g} GiB, more than half the {have / 2**30:.3g} GiB available; "
+        "raise --speed or lower --fps",
+        key="speed",
+    )
 
 
 def _frame_samples(t: np.ndarray, fps: float, speed: float) -> tuple[np.ndarray, np.ndarray]:
@@ -173,6 +198,8 @@ def plan_replay(run: Run, fps: float = 30.0, speed: float = 1.0) -> ReplayPlan:
     if stop == 0:
         raise RunFileError("the run has no finite sample to replay")
     t, q, x = t[:stop], q[:stop], x[:stop]
+    objects = 1 if arm.visual_model is None else len(arm.visual_model.geometryObjects)
+    check_replay_size(int(float(t[-1] - t[0]) / speed * fps) + 2, objects, fps, speed)
     play, index = _frame_samples(t, fps, speed)
 
     data = arm.new_data()

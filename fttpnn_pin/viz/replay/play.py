@@ -25,7 +25,7 @@ import umsgpack
 import zmq
 
 from ...errors import ConfigError, ViewerError
-from ...files import atomic_write
+from ...files import atomic_write, check_writable_folder
 from ...sim.results import Run
 from .plan import plan_replay
 from .scene import StaticWindow, build_scene, make_animation, show_frame
@@ -88,16 +88,14 @@ def write_html_replay(run: Run, path: str | Path, fps: float = 30.0, speed: floa
     out = Path(path)
     if out.is_dir():
         raise ConfigError(f"--html {out} is a directory; give a file name", key="html")
-    if not out.parent.is_dir() or not os.access(out.parent, os.W_OK):
-        raise ConfigError(
-            f"cannot write --html {out}: {out.parent} is not a writable directory", key="html"
-        )
+    check_writable_folder(out.parent, "--html", shown=out)
     plan = plan_replay(run, fps=fps, speed=speed)
     vis = meshcat.Visualizer(window=StaticWindow())
     viz = build_scene(vis, plan)
     vis.set_animation(make_animation(vis, viz, plan, fps), play=True, repetitions=1)
     page = vis.static_html().encode("utf-8")
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, lambda fh: fh.write(page))
     except OSError as exc:
         raise ConfigError(f"cannot write --html {out}: {exc.strerror}", key="html") from None

@@ -1,0 +1,187 @@
+"""Setting a run up: everything that can be refused is checked here, before the first step.
+
+:func:`prepare` loads nothing it is not given (the arm comes from the scenario unless
+passed), builds the funnel once, precomputes the reference (:func:`make_reference`), solves
+the initial joint state (:func:`initial_state`), checks the path for reach and singularities
+and the initial error against (14), and starts the controller.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.base import Controller, Reference
+from ..control.funnel import Funnel
+from ..control.registry import build_controller, controller_info
+from ..errors import ConfigError
+from ..model.arm import Arm, check_task_rank
+from ..model.ik import solve_position
+from ..scenario.core import Scenario
+from ..scenario.resolve import arm_for
+from .path_check import MIN_CONDITION, check_path
+
+__all__ = [
+    "Prepared",
+    "available_memory",
+    "check_memory",
+    "initial_state",
+    "make_reference",
+    "memory_needed",
+    "one_lap",
+    "prepare",
+]
+
+_MEMORY_SHARE = 0.8
+"""A run may use at most this share of the memory available when it starts [-]."""
+
+
+def available_memory() -> int | None:
+    """Memory available to a new allocation now [bytes] (Linux: MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def memory_needed(scenario: Scenario, arm: Arm) -> int:
+    """Bytes a run's arrays take: the reference, the per-instant logs, the model logs.
+
+    Per control instant: t, x_d and its two derivatives, beta, beta_dot (reference); q, dq,
+    tau (n each), x, dx, eps (m each) (logs); e, the two bounds (m each, built when the run
+    is finished); every ``model_log_period`` the true and estimated H_x, C_x, g_x.
+    """
+    timing, n, m = scenario.timing, arm.n, arm.m
+    rows = timing.steps + 1
+    per_row = (3 + 3 * m) + (3 * n + 3 * m) + 3 * m
+    model_rows = rows // max(1, round(timing.model_log_period / timing.control_period)) + 1
+    per_model_row = 2 * (2 * m * m + m)
+    return 8 * (rows * per_row + model_rows * per_model_row)
+
+
+def check_memory(scenario: Scenario, arm: Arm, runs: int = 1) -> None:
+    """Refuse, before anything is allocated, runs whose arrays would not fit in memory.
+
+    Args:
+        runs: how many runs' arrays are held at once (``compare --plot`` keeps them all).
+
+    Raises:
+        ConfigError: with the memory needed, the memory available and how to shrink the run.
+    """
+    need = runs * memory_needed(scenario, arm)
+    have = available_memory()
+    if have is None or need <= _MEMORY_SHARE * have:
+        return
+    timing = scenario.timing
+    raise ConfigError(
+        f"timing.duration / timing.control_period = {timing.duration:g} s / "
+        f"{timing.control_period:g} s = {timing.steps:,} control steps"
+        + (f" x {runs} runs" if runs > 1 else "")
+        + f" need about {need / 2**30:.3g} GiB for the run's arrays, more than the "
+        f"{have / 2**30:.3g} GiB available; shorten timing.duration or lengthen "
+        "timing.control_period",
+        key="timing.duration",
+    )
+
+
+def make_reference(scenario: Scenario, funnel: Funnel | None = None) -> Reference:
+    """Precompute x_d, its derivatives and the funnel at every control instant.
+
+    Args:
+        scenario: the run's scenario.
+        funnel: the run's funnel; None builds one from ``scenario.funnel``.
+    """
+    timing = scenario.timing
+    ts = timing.control_period
+    t = np.arange(timing.steps + 1) * ts
+    xd, dxd, ddxd = scenario.trajectory.evaluate(t)
+    beta, beta_dot = (funnel or Funnel(scenario.funnel)).schedule(t)
+    return Reference(
+        t=t, xd=xd, dxd=dxd, ddxd=ddxd, beta=beta, beta_dot=beta_dot, control_period=ts
+    )
+
+
+def one_lap(scenario: Scenario) -> float:
+    """Time of one lap of the reference circle [s] (it repeats after that)."""
+    w = abs(scenario.trajectory.angular_rate)
+    return 2 * np.pi / w if w > 0 else 0.0
+
+
+def initial_state(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    init = scenario.initial
+    if len(init.x0) != arm.m:
+        raise ConfigError(
+            f"initial.x0 has {len(init.x0)} components but the arm controls {arm.m} "
+            f"(world axes {list(arm.rows)})",
+            key="initial.x0",
+        )
+    q0 = solve_position(arm, np.asarray(init.x0), np.asarray(init.q_guess))
+    _x, _dx, J, _Jd = arm.kinematics(arm.new_data(), q0, np.zeros(arm.n))
+    sv = np.linalg.svd(J, compute_uv=False)
+    if not sv[-1] > MIN_CONDITION * sv[0]:
+        cond = math.inf if sv[-1] == 0 else sv[0] / sv[-1]
+        raise ConfigError(
+            f"initial.x0 = {list(init.x0)} puts the arm at a singularity: cond(J) = {cond:.3g} "
+            f"at q0 = {np.round(q0, 6).tolist()} rad (at most {1 / MIN_CONDITION:g} accepted); "
+            "start away from a stretched or folded arm, or pick the other elbow with "
+            "initial.q_guess",
+            key="initial.x0",
+        )
+    dq0 = np.linalg.solve(J, np.asarray(init.dx0, dtype=float))
+    return q0, dq0
+
+
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """A run ready to start: everything checked, nothing stepped.
+
+    Attributes:
+        scenario: what runs.
+        controller_name: the registry name of the controller.
+        arm: the arm (its model is the nominal one the controller's kinematics use).
+        funnel: the run's funnel (12)-(19), built once.
+        reference: x_d and beta at every control instant.
+        controller: the controller, started.
+        q0: initial joint angles [rad].
+        dq0: initial joint velocities [rad/s].
+    """
+
+    scenario: Scenario
+    controller_name: str
+    arm: Arm
+    funnel: Funnel
+    reference: Reference
+    controller: Controller
+    q0: np.ndarray
+    dq0: np.ndarray
+
+
+def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = None) -> Prepared:
+    """Check and set up one run (see :func:`simulate` for what is refused)."""
+    info = controller_info(controller)
+    arm = arm or arm_for(scenario)
+    if arm.m != arm.n:
+        raise ConfigError(
+            f"the arm has {arm.n} joints but {arm.m} workspace coordinates; J must be square"
+        )
+    check_task_rank(arm)
+    check_memory(scenario, arm)
+    funnel = Funnel(scenario.funnel)
+    ref = make_reference(scenario, funnel)
+    ctrl = build_controller(info.name, getattr(scenario, info.name), funnel, arm)
+    q, dq = initial_state(scenario, arm)
+    check_path(arm, scenario.trajectory, q, min(ref.t[-1], one_lap(scenario)))
+    if info.name == "fttpnn" and scenario.fttpnn.transform:
+        funnel.check_initial(ref.xd[0] - arm.tip_position(arm.new_data(), q))
+    ctrl.start(ref, q)
+    return Prepared(scenario, info.name, arm, funnel, ref, ctrl, q, dq)
