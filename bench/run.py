@@ -1,23 +1,37 @@
-"""Speed of the closed loop on the paper scenario: wall time, real-time factor, cost per step.
+"""Speed of the closed loop, as ratios measured in one run (docs/controller.md#speed).
 
     .venv/bin/python bench/run.py [--duration S] [--controllers fttpnn pid ...] [--repeat N]
+                                  [--no-scipy] [--reproduce]
 
-Prints, per controller: wall time of the simulated duration, real-time factor (simulated s
-per wall s), cost per control step, ABA calls, and the bare-ABA floor: the time the same
-number of `pinocchio.aba` calls take alone, in a plain Python loop. A warm-up run first
-absorbs numba's compilation (cached on disk after the first process).
+Prints, in one run:
+
+1. sampled mode (the default 20 kHz loop): wall time of the paper scenario per controller on
+   the compiled engine, its real-time factor and cost per step, against the floor of the same
+   number of bare ``pinocchio.aba`` calls made from Python (timed here, now), and the Python
+   reference loop for FTTP-NN on a tenth of the duration;
+2. continuous mode: the compiled Dormand-Prince run against scipy's ``solve_ivp`` RK45 on a
+   plain numpy right-hand side of the same loop (the package's reference laws, no recording),
+   at the same tolerances, with both runs' max |e| after T;
+3. the cold start: a fresh ``python -m fttpnn_pin simulate`` of 0.01 s, imports included;
+4. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``.
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from fttpnn_pin import apply_overrides, paper_scenario, simulate
 from fttpnn_pin.scenario.resolve import arm_for
+from fttpnn_pin.sim.continuous import reference_point
+from fttpnn_pin.sim.setup import prepare
 
 
 def aba_floor(calls: int) -> float:
@@ -31,37 +45,99 @@ def aba_floor(calls: int) -> float:
     return time.perf_counter() - start
 
 
+def scipy_rk45(
+    duration: float, rtol: float, atol: float, max_step: float
+) -> tuple[float, float, int]:
+    """(wall [s], max |e| after T [m], evaluations) of scipy RK45 on the same closed loop."""
+    from scipy.integrate import solve_ivp
+
+    scenario = apply_overrides(paper_scenario(), [f"timing.duration={duration!r}"])
+    run = prepare(scenario, "fttpnn")
+    arm, ctrl, n = run.arm, run.controller, run.arm.n
+    data, kin = arm.new_data(), arm.new_data()
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        q, dq = y[:n], y[n : 2 * n]
+        x, dx, J, Jdot = arm.kinematics(kin, q, dq)
+        tau, dstate = ctrl.continuous(reference_point(scenario, run.funnel, t), q, dq, x, dx,
+                                      J, Jdot, y[2 * n :])  # fmt: skip
+        return np.concatenate([dq, pin.aba(arm.model, data, q, dq, tau), dstate])
+
+    y0 = np.concatenate([run.q0, run.dq0, np.zeros(ctrl.state_size())])
+    started = time.perf_counter()
+    sol = solve_ivp(rhs, (0.0, duration), y0, method="RK45", rtol=rtol, atol=atol,
+                    max_step=max_step, dense_output=True)  # fmt: skip
+    wall = time.perf_counter() - started
+    T = scenario.funnel.T
+    t = np.linspace(T, duration, 20001)
+    q = sol.sol(t)[:n]
+    xd, _, _ = scenario.trajectory.evaluate(t)
+    x = np.array([arm.tip_position(data, qk) for qk in q.T])
+    return wall, float(np.abs(xd - x).max()), int(sol.nfev)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--controllers", nargs="+", default=["fttpnn", "pid", "robust", "ctc"])
-    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-scipy", action="store_true", help="skip the scipy comparison")
+    parser.add_argument("--reproduce", action="store_true", help="also time reproduce --jobs 2")
     args = parser.parse_args()
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={args.duration!r}"])
-    warm = apply_overrides(scenario, ["timing.duration=0.01"])
-    t0 = time.perf_counter()
-    for name in args.controllers:
-        simulate(warm, name)
-    print(f"warm-up (imports done; numba compile or cache load): {time.perf_counter() - t0:.2f} s")
+    simulate(apply_overrides(scenario, ["timing.duration=0.01"]), "fttpnn")  # imports
     steps = scenario.timing.steps
     aba_calls = steps * 4 * scenario.timing.plant_substeps
+
+    print(f"== sampled mode: {args.duration:g} s at Ts = 0.05 ms, {steps} steps, {aba_calls} ABA")
     floor = aba_floor(aba_calls)
-    print(
-        f"scenario: {args.duration:g} s at Ts = {scenario.timing.control_period * 1e3:g} ms "
-        f"-> {steps} control steps, {aba_calls} aba calls; bare-aba floor {floor:.2f} s "
-        f"({floor / aba_calls * 1e6:.2f} us/call)"
-    )
-    print(f"{'controller':>10}  {'wall [s]':>8}  {'RTF':>6}  {'us/step':>8}  {'x floor':>7}")
+    print(f"bare pin.aba floor from Python: {floor:.3f} s ({floor / aba_calls * 1e6:.3f} us/call)")
+    print(f"{'controller':>10}  {'wall [s]':>8}  {'RTF':>6}  {'us/step':>8}  {'/ floor':>7}")
     for name in args.controllers:
-        walls = []
-        for _ in range(args.repeat):
-            run = simulate(scenario, name)
-            walls.append(run.wall_time)
-        wall = min(walls)
+        wall = min(simulate(scenario, name, engine="compiled").wall_time or 0.0
+                   for _ in range(args.repeat))  # fmt: skip
+        print(f"{name:>10}  {wall:8.3f}  {args.duration / wall:6.1f}  "
+              f"{wall / steps * 1e6:8.2f}  {wall / floor:7.2f}")  # fmt: skip
+    short = apply_overrides(scenario, [f"timing.duration={args.duration / 10!r}"])
+    py = simulate(short, "fttpnn", engine="python").wall_time or 0.0
+    print(f"Python reference loop, FTTP-NN, {args.duration / 10:g} s: {py:.2f} s "
+          f"({py / (steps / 10) * 1e6:.1f} us/step)")  # fmt: skip
+
+    tol = scenario.timing
+    print(f"== continuous mode: rtol {tol.rtol:g}, atol {tol.atol:g}, max_step {tol.max_step:g} s")
+    cont = apply_overrides(scenario, ['timing.mode="continuous"'])
+    runs = [simulate(cont, "fttpnn", engine="compiled") for _ in range(args.repeat)]
+    wall = min(r.wall_time or 0.0 for r in runs)
+    summary = runs[0].summary()
+    meta = runs[0].meta
+    print(
+        f"compiled DOPRI5: {wall:.3f} s ({meta['steps_accepted']} steps, "
+        f"{meta['steps_rejected']} rejected, {meta['evaluations']} evaluations, recorded on "
+        f"{steps + 1} grid instants); max |e| after T {summary['max_abs_error_after_T']:.4g} m"
+    )
+    if not args.no_scipy:
+        s_wall, s_err, s_nfev = scipy_rk45(args.duration, tol.rtol, tol.atol, tol.max_step)
         print(
-            f"{name:>10}  {wall:8.2f}  {args.duration / wall:6.2f}  "
-            f"{wall / steps * 1e6:8.1f}  {wall / floor:7.1f}"
+            f"scipy RK45 (numpy right-hand side, no recording): {s_wall:.2f} s "
+            f"({s_nfev} evaluations); max |e| after T {s_err:.4g} m"
         )
+        print(f"compiled / scipy: {s_wall / wall:.1f}x faster")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        started = time.perf_counter()
+        cold = [sys.executable, "-m", "fttpnn_pin", "simulate", "--duration", "0.01"]
+        subprocess.run([*cold, "--out", str(Path(tmp) / "cold")], check=True, capture_output=True)
+        print(
+            f"== cold start: a fresh process simulating 0.01 s: "
+            f"{time.perf_counter() - started:.2f} s"
+        )
+        if args.reproduce:
+            started = time.perf_counter()
+            repro = [sys.executable, "-m", "fttpnn_pin", "reproduce", "--jobs", "2"]
+            subprocess.run(
+                [*repro, "--out", str(Path(tmp) / "repro")], check=True, capture_output=True
+            )
+            print(f"== reproduce --jobs 2: {time.perf_counter() - started:.1f} s")
 
 
 if __name__ == "__main__":

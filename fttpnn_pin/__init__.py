@@ -12,7 +12,6 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from . import _cache  # noqa: F401  (first: points numba's cache away from site-packages)
 from ._version import __version__
 
 if TYPE_CHECKING:
@@ -169,7 +168,7 @@ def __getattr__(name: str) -> Any:
     """Import a public name's subpackage on first use (PEP 562).
 
     ``import fttpnn_pin`` (and so the ``fttpnn-pin`` command) starts without loading
-    Pinocchio, numba or Matplotlib; the command line can then answer Ctrl-C, even during the
+    Pinocchio or Matplotlib; the command line can then answer Ctrl-C, even during the
     heavy imports, with one line.
     """
     module = _LAZY.get(name)

@@ -54,8 +54,7 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
     # the dependencies' own .pth hooks too (pinocchio lives under cmeel.prefix), not ours
     hooks = [p.read_text() for p in sorted(deps.glob("*.pth")) if "fttpnn" not in p.name]
     (site / "deps.pth").write_text("\n".join([str(deps), *hooks]) + "\n")
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
-    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     command = venv / "bin" / "fttpnn-pin"
     simulate = [str(command), "simulate", "--duration", "0.01"]
 
@@ -72,10 +71,13 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
     assert first.returncode == 0, first.stderr
     assert (elsewhere / "one" / "run.npz").is_file()
     assert _files(installed) == before  # nothing written into the install location
-    assert any((tmp_path / "cache" / "fttpnn-pin").rglob("*")), "the cache went elsewhere"
+    assert any(name.startswith("sim/native") for name in before), "the engine was not built"
 
     _pip(python, "-e", str(src))  # the second: pip install -e ., same environment
-    assert not installed.exists(), "a folder left in site-packages shadows the editable install"
+    # what stays in site-packages is the compiled engine alone (scikit-build-core's redirect
+    # serves every Python file from the source tree, and its finder comes first)
+    left = _files(installed) if installed.exists() else set()
+    assert all(name.startswith("sim/native") for name in left), left
     second = subprocess.run(
         [*simulate, "--out", "two"], cwd=elsewhere, env=env, capture_output=True, text=True,
         timeout=900,
@@ -86,3 +88,8 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
         cwd=elsewhere, env=env, capture_output=True, text=True, check=True,
     ).stdout.strip()  # fmt: skip
     assert Path(where).resolve() == (src / "fttpnn_pin" / "__init__.py").resolve()
+    engine = subprocess.run(
+        [python, "-c", "from fttpnn_pin.sim.engine import native_module; print(native_module())"],
+        cwd=elsewhere, env=env, capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    assert "native" in engine and "None" not in engine, engine

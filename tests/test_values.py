@@ -57,6 +57,9 @@ not_name_lists = st.one_of(
 
 def _wrong(hint: Any) -> st.SearchStrategy[Any]:
     origin = typing.get_origin(hint)
+    if origin is typing.Literal:
+        allowed = typing.get_args(hint)
+        return st.one_of(st.text(max_size=8).filter(lambda v: v not in allowed), not_strings)
     if origin is tuple:
         return not_name_lists if typing.get_args(hint)[0] is str else not_number_lists
     if origin in (typing.Union, types.UnionType):

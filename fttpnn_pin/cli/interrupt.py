@@ -1,7 +1,7 @@
 """Ctrl-C on the command line: one line, exit code 130, nothing half-written left as a result.
 
 Python turns SIGINT into a KeyboardInterrupt raised wherever the interpreter happens to be:
-inside an import of a C extension (which then reports an ImportError), inside a numba
+inside an import of a C extension (which then reports an ImportError), inside a compiled
 dispatcher (a SystemError), or inside library code that catches it. So the command line
 installs its own handler (:func:`exit_on_interrupt`), which runs between two bytecodes of
 the main thread, never inside a C call: it removes the results folders being staged

@@ -3,9 +3,9 @@ and the baselines, on one :class:`Controller` protocol; :data:`REGISTRY` lists t
 
 from __future__ import annotations
 
-from .base import Controller, Reference
+from .base import Controller, Reference, RefPoint
 from .baselines import ComputedTorqueController, PidController, RobustController
-from .fttpnn import EPS_LIMIT, FttpnnController
+from .fttpnn import EPS_LIMIT, FttpnnController, FttpnnTerms
 from .funnel import Funnel, FunnelParams
 from .gains import CtcGains, FttpnnGains, PidGains, RobustGains
 from .registry import (
@@ -28,10 +28,12 @@ __all__ = [
     "CtcGains",
     "FttpnnController",
     "FttpnnGains",
+    "FttpnnTerms",
     "Funnel",
     "FunnelParams",
     "PidController",
     "PidGains",
+    "RefPoint",
     "Reference",
     "RobustController",
     "RobustGains",

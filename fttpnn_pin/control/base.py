@@ -13,7 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["Controller", "Reference"]
+__all__ = ["Controller", "RefPoint", "Reference"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,8 +39,41 @@ class Reference:
     control_period: float
 
 
+@dataclass(frozen=True, eq=False)
+class RefPoint:
+    """The reference at one instant: x_d and its derivatives, the funnel's beta and its rate.
+
+    Attributes:
+        xd: desired position [m], (m,).
+        dxd: desired velocity [m/s], (m,).
+        ddxd: desired acceleration [m/s^2], (m,).
+        beta: funnel beta(t) (12) [m].
+        beta_dot: d beta/dt [m/s].
+    """
+
+    xd: np.ndarray
+    dxd: np.ndarray
+    ddxd: np.ndarray
+    beta: float
+    beta_dot: float
+
+    @classmethod
+    def at(cls, reference: Reference, k: int) -> RefPoint:
+        """Row k of a precomputed :class:`Reference`."""
+        return cls(
+            reference.xd[k], reference.dxd[k], reference.ddxd[k],
+            float(reference.beta[k]), float(reference.beta_dot[k]),
+        )  # fmt: skip
+
+
 class Controller(Protocol):
-    """A sampled-data workspace controller: one call per control period."""
+    """A workspace controller: one sampled call per control period, or a continuous law.
+
+    The sampled form (:meth:`torque`) is what a digital controller computes at t_k; the
+    continuous form (:meth:`continuous`) gives the torque and the time derivative of the
+    controller's own state (network weights, an integrator) at any state, for the
+    continuous-time loop (``timing.mode = "continuous"``).
+    """
 
     name: str
 
@@ -58,6 +91,24 @@ class Controller(Protocol):
         Jdot: np.ndarray,
     ) -> np.ndarray:
         """Joint torque [N m] to hold over [t_k, t_k + Ts), then advance internal state."""
+        ...
+
+    def state_size(self) -> int:
+        """Length of the controller's own state vector (0 for a stateless law)."""
+        ...
+
+    def continuous(
+        self,
+        point: RefPoint,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+        state: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Joint torque [N m] at a state, and the time derivative of the controller's state."""
         ...
 
     def estimates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

@@ -14,13 +14,61 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.arm import Arm
-from .base import Reference
+from .base import Reference, RefPoint
 from .gains import CtcGains, PidGains, RobustGains
 
 __all__ = ["ComputedTorqueController", "PidController", "RobustController"]
 
 
 class _Baseline:
+    """What the baselines share; the stateless ones (robust, CTC) define :meth:`law`."""
+
+    _ref: Reference
+
+    def law(
+        self,
+        point: RefPoint,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+    ) -> np.ndarray:
+        """Joint torque [N m] at one instant (stateless laws)."""
+        raise NotImplementedError
+
+    def torque(
+        self,
+        k: int,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+    ) -> np.ndarray:
+        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
+        return self.law(RefPoint.at(self._ref, k), q, dq, x, dx, J, Jdot)
+
+    def state_size(self) -> int:
+        """Stateless: no state of its own."""
+        return 0
+
+    def continuous(
+        self,
+        point: RefPoint,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+        state: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The same law in continuous time (it has no state to integrate)."""
+        return self.law(point, q, dq, x, dx, J, Jdot), np.zeros(0)
+
     def estimates(self) -> None:
         """Baselines have no model estimates."""
         return None
@@ -58,12 +106,36 @@ class PidController(_Baseline):
         Jdot: np.ndarray,
     ) -> np.ndarray:
         """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
-        ref, g = self._ref, self.gains
-        e = ref.xd[k] - x
-        de = ref.dxd[k] - dx
-        tau_x = g.kp * e + g.ki * self._integral + g.kd * de
+        ref = self._ref
+        tau, e = self._pid(RefPoint.at(ref, k), x, dx, J, self._integral)
         self._integral += ref.control_period * e
-        return J.T @ tau_x
+        return tau
+
+    def _pid(
+        self, point: RefPoint, x: np.ndarray, dx: np.ndarray, J: np.ndarray, integral: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        g = self.gains
+        e = point.xd - x
+        de = point.dxd - dx
+        return J.T @ (g.kp * e + g.ki * integral + g.kd * de), e
+
+    def state_size(self) -> int:
+        """The integral of e, one per workspace coordinate."""
+        return int(self._integral.size)
+
+    def continuous(
+        self,
+        point: RefPoint,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+        state: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The torque with the integrator at ``state``, and its derivative e."""
+        return self._pid(point, x, dx, J, state)
 
 
 class RobustController(_Baseline):
@@ -74,9 +146,9 @@ class RobustController(_Baseline):
     def __init__(self, gains: RobustGains) -> None:
         self.gains = gains
 
-    def torque(
+    def law(
         self,
-        k: int,
+        point: RefPoint,
         q: np.ndarray,
         dq: np.ndarray,
         x: np.ndarray,
@@ -84,9 +156,9 @@ class RobustController(_Baseline):
         J: np.ndarray,
         Jdot: np.ndarray,
     ) -> np.ndarray:
-        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
-        ref, g = self._ref, self.gains
-        r = (ref.dxd[k] - dx) + g.Lambda * (ref.xd[k] - x)
+        """K r + Es sgn(r) at one instant, as a joint torque [N m]."""
+        g = self.gains
+        r = (point.dxd - dx) + g.Lambda * (point.xd - x)
         return J.T @ (g.K * r + g.Es * np.sign(r))
 
 
@@ -101,9 +173,9 @@ class ComputedTorqueController(_Baseline):
         self._data = arm.new_data()
         self._damping = np.array(arm.model.damping, dtype=float)
 
-    def torque(
+    def law(
         self,
-        k: int,
+        point: RefPoint,
         q: np.ndarray,
         dq: np.ndarray,
         x: np.ndarray,
@@ -111,9 +183,9 @@ class ComputedTorqueController(_Baseline):
         J: np.ndarray,
         Jdot: np.ndarray,
     ) -> np.ndarray:
-        """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
-        ref, g = self._ref, self.gains
-        ddx_cmd = ref.ddxd[k] + g.kd * (ref.dxd[k] - dx) + g.kp * (ref.xd[k] - x)
+        """Computed torque at one instant, on the true model [N m]."""
+        g = self.gains
+        ddx_cmd = point.ddxd + g.kd * (point.dxd - dx) + g.kp * (point.xd - x)
         ddq = np.linalg.solve(J, ddx_cmd - Jdot @ dq)
         H, C, grav = self.arm.joint_dynamics(self._data, q, dq)
         # the plant's joint damping is part of the true model the reference may use

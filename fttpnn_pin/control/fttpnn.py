@@ -12,115 +12,57 @@ Resolved conventions (docs/controller.md derives them):
 No acceleration is measured: de = dx_d - J dq. A bounded r keeps e inside the funnel, since
 de = r - Lambda eps and eps -> +-infinity at the funnel's edges while they move at a
 bounded rate. Weights are stepped once per period (explicit Euler), after the torque.
+
+This is the reference implementation, in numpy: the compiled engine (src/native/control.cpp)
+computes the same law in the same order, and tests/test_native.py pins one to the other on
+random states. :meth:`FttpnnController.rates` is the continuous-time form of (42)-(44), for
+``timing.mode = "continuous"``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from .base import Reference
+from .base import Reference, RefPoint
 from .funnel import Funnel, FunnelParams
 from .gains import FttpnnGains
-from .rbf import adapt, basis, estimates, new_weights, node_centres
+from .rbf import adapt, basis, estimates, new_weights, node_centres, rates
 
-__all__ = ["EPS_LIMIT", "PARAM_SLOTS", "FttpnnController"]
+__all__ = ["EPS_LIMIT", "FttpnnController", "FttpnnTerms"]
 
 EPS_LIMIT = 1.0e6
 """|eps| is saturated here when a sample finds e on or past the funnel's edge, where (19) is
 undefined; a continuous loop never gets there, a sampled one can, and the run logs it."""
 
-# Slots of the packed parameter vector the compiled step takes (one float64 array, so that a
-# call passes one argument for all of them); numba reads these globals as constants.
-P_K = 0  # K of K r [N s/m]
-P_ES = 1  # Es of Es sgn(r) [N]
-P_LAMBDA = 2  # Lambda of (27)-(28) [1/s]
-P_A = 3  # adaptation gain A of (42)
-P_B = 4  # adaptation gain B of (43)
-P_C = 5  # adaptation gain C of (44)
-P_WIDTH = 6  # basis width b of (8)
-P_DT = 7  # control period Ts [s]
-P_FUNNEL_A = 8  # a of psi(eps) = a atan(eps) + c (18)
-P_FUNNEL_C = 9  # c of the same
-P_TRANSFORM = 10  # 1.0: eps = Z(e / beta) drives the loop; 0.0: the raw e
-P_EPS_LIMIT = 11  # EPS_LIMIT
-P_LEAKAGE = 12  # sigma of the optional sigma-modification [1/s]
-PARAM_SLOTS = 13
-"""Length of the packed parameter vector (the ``P_*`` constants index it)."""
 
+@dataclass(frozen=True, eq=False)
+class FttpnnTerms:
+    """Everything (37) computes at one state, before the torque.
 
-@njit(cache=True)
-def _step(
-    q: np.ndarray,
-    dq: np.ndarray,
-    dx: np.ndarray,
-    J: np.ndarray,
-    x: np.ndarray,
-    xd: np.ndarray,
-    dxd: np.ndarray,
-    ddxd: np.ndarray,
-    beta: float,
-    beta_dot: float,
-    theta: np.ndarray,
-    n_w: np.ndarray,
-    m_w: np.ndarray,
-    centres: np.ndarray,
-    par: np.ndarray,
-    eps_out: np.ndarray,
-    hx_out: np.ndarray,
-    cx_out: np.ndarray,
-    gx_out: np.ndarray,
-) -> np.ndarray:  # pragma: no cover
-    gain_k, es, lam = par[P_K], par[P_ES], par[P_LAMBDA]
-    ga, gb, gc, width, dt = par[P_A], par[P_B], par[P_C], par[P_WIDTH], par[P_DT]
-    a, c, transform, eps_lim = par[P_FUNNEL_A], par[P_FUNNEL_C], par[P_TRANSFORM], par[P_EPS_LIMIT]
-    m = x.shape[0]
-    n = q.shape[0]
-    dxr = np.empty(m)
-    ddxr = np.empty(m)
-    r = np.empty(m)
-    zmax = 0.5 * np.pi - math.atan(1.0 / eps_lim)  # |(z - c)/a| where |eps| = eps_lim
-    for i in range(m):
-        e = xd[i] - x[i]
-        de = dxd[i] - dx[i]
-        if transform > 0.5:
-            z = e / beta
-            arg = (z - c) / a
-            arg = min(max(arg, -zmax), zmax)
-            eps = math.tan(arg)
-            deps = (1.0 + eps * eps) / a * (de - z * beta_dot) / beta
-        else:
-            eps = e
-            deps = de
-        eps_out[i] = eps
-        dxr[i] = dxd[i] + lam * eps
-        ddxr[i] = ddxd[i] + lam * deps
-        r[i] = de + lam * eps
-    big = np.empty(2 * n)
-    big[:n] = q
-    big[n:] = dq
-    s_phi = basis(q, centres, width)
-    s_big = basis(big, centres, width)
-    hx, cx, gx = estimates(theta, n_w, m_w, s_phi, s_big)
-    hx_out[:, :] = hx
-    cx_out[:, :] = cx
-    gx_out[:] = gx
-    tau_x = np.empty(m)
-    for k in range(m):
-        acc = gx[k] + gain_k * r[k] + es * np.sign(r[k])
-        for j in range(m):
-            acc += hx[k, j] * ddxr[j] + cx[k, j] * dxr[j]
-        tau_x[k] = acc
-    adapt(theta, n_w, m_w, s_phi, s_big, r, dxr, ddxr, ga, gb, gc, dt, par[P_LEAKAGE])
-    tau = np.zeros(n)
-    for jnt in range(n):
-        acc = 0.0
-        for k in range(m):
-            acc += J[k, jnt] * tau_x[k]
-        tau[jnt] = acc
-    return tau
+    Attributes:
+        eps: transformed error (17) [-] (the raw e [m] without the transformation), (m,).
+        dxr: reference velocity dx_d + Lambda eps [m/s], (m,).
+        ddxr: reference acceleration ddx_d + Lambda deps/dt [m/s^2], (m,).
+        r: filtered error dx_r - dx [m/s], (m,).
+        s_phi: basis at phi = q (8), (l,).
+        s_big: basis at Phi = [q; dq], (l,).
+        hx, cx, gx: the networks' estimates (33)-(35).
+        tau_x: the workspace force of (37) [N], (m,).
+    """
+
+    eps: np.ndarray
+    dxr: np.ndarray
+    ddxr: np.ndarray
+    r: np.ndarray
+    s_phi: np.ndarray
+    s_big: np.ndarray
+    hx: np.ndarray
+    cx: np.ndarray
+    gx: np.ndarray
+    tau_x: np.ndarray
 
 
 class FttpnnController:
@@ -139,23 +81,58 @@ class FttpnnController:
         self.funnel = funnel if isinstance(funnel, Funnel) else Funnel(funnel)
         self.centres = node_centres(gains.nodes, gains.centre_min, gains.centre_max)
         self._ref: Reference | None = None
+        self._zmax = 0.5 * math.pi - math.atan(1.0 / EPS_LIMIT)  # |(z - c)/a| at |eps| = limit
 
     def start(self, reference: Reference, q0: np.ndarray) -> None:
         """Zero the weights (Section 4) and bind the reference."""
-        g, f = self.gains, self.funnel
         m = reference.xd.shape[1]
         self._ref = reference
-        self.theta, self.n_w, self.m_w = new_weights(m, g.nodes)
-        par = np.empty(PARAM_SLOTS)
-        par[P_K], par[P_ES], par[P_LAMBDA] = g.K, g.Es, g.Lambda
-        par[P_A], par[P_B], par[P_C], par[P_WIDTH] = g.A, g.B, g.C, g.width
-        par[P_DT] = reference.control_period
-        par[P_FUNNEL_A], par[P_FUNNEL_C] = f.a, f.c
-        par[P_TRANSFORM] = 1.0 if g.transform else 0.0
-        par[P_EPS_LIMIT], par[P_LEAKAGE] = EPS_LIMIT, g.leakage
-        self._par = par
+        self.theta, self.n_w, self.m_w = new_weights(m, self.gains.nodes)
         self._eps = np.zeros(m)
         self._hx, self._cx, self._gx = np.zeros((m, m)), np.zeros((m, m)), np.zeros(m)
+
+    def terms(
+        self,
+        xd: np.ndarray,
+        dxd: np.ndarray,
+        ddxd: np.ndarray,
+        beta: float,
+        beta_dot: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        weights: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> FttpnnTerms:
+        """(17)-(19), (27)-(28), (33)-(35) and (37)'s workspace force at one state."""
+        g, f = self.gains, self.funnel
+        e = xd - x
+        de = dxd - dx
+        if g.transform:
+            z = e / beta
+            arg = np.clip((z - f.c) / f.a, -self._zmax, self._zmax)
+            eps = np.tan(arg)
+            deps = (1.0 + eps * eps) / f.a * (de - z * beta_dot) / beta
+        else:
+            eps, deps = e, de
+        dxr = dxd + g.Lambda * eps
+        ddxr = ddxd + g.Lambda * deps
+        r = de + g.Lambda * eps
+        s_phi = basis(q, self.centres, g.width)
+        s_big = basis(np.concatenate([q, dq]), self.centres, g.width)
+        hx, cx, gx = estimates(*weights, s_phi, s_big)
+        tau_x = gx + g.K * r + g.Es * np.sign(r) + hx @ ddxr + cx @ dxr
+        return FttpnnTerms(eps, dxr, ddxr, r, s_phi, s_big, hx, cx, gx, tau_x)
+
+    def _terms_at(
+        self, k: int, q: np.ndarray, dq: np.ndarray, x: np.ndarray, dx: np.ndarray
+    ) -> FttpnnTerms:
+        ref = self._ref
+        assert ref is not None, "call start() first"
+        weights = (self.theta, self.n_w, self.m_w)
+        return self.terms(
+            ref.xd[k], ref.dxd[k], ref.ddxd[k], ref.beta[k], ref.beta_dot[k], q, dq, x, dx, weights
+        )
 
     def torque(
         self,
@@ -167,30 +144,59 @@ class FttpnnController:
         J: np.ndarray,
         Jdot: np.ndarray,
     ) -> np.ndarray:
-        """Law (37) at t_k, then one step of (42)-(44)."""
+        """Law (37) at t_k, then one explicit-Euler step of (42)-(44)."""
         ref = self._ref
         assert ref is not None, "call start() first"
-        return _step(
-            q,
-            dq,
-            dx,
-            J,
-            x,
-            ref.xd[k],
-            ref.dxd[k],
-            ref.ddxd[k],
-            ref.beta[k],
-            ref.beta_dot[k],
-            self.theta,
-            self.n_w,
-            self.m_w,
-            self.centres,
-            self._par,
-            self._eps,
-            self._hx,
-            self._cx,
-            self._gx,
+        t = self._terms_at(k, q, dq, x, dx)
+        self._eps, self._hx, self._cx, self._gx = t.eps, t.hx, t.cx, t.gx
+        g = self.gains
+        adapt(
+            self.theta, self.n_w, self.m_w, t.s_phi, t.s_big, t.r, t.dxr, t.ddxr,
+            g.A, g.B, g.C, ref.control_period, g.leakage,
+        )  # fmt: skip
+        return J.T @ t.tau_x
+
+    def rates(
+        self, terms: FttpnnTerms, weights: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The continuous-time adaptive laws (42)-(44) at a state: d Theta/dt, dN/dt, dM/dt."""
+        g = self.gains
+        return rates(
+            *weights, terms.s_phi, terms.s_big, terms.r, terms.dxr, terms.ddxr,
+            g.A, g.B, g.C, g.leakage,
+        )  # fmt: skip
+
+    def state_size(self) -> int:
+        """Theta, N and M flattened (2 m^2 l + m l weights)."""
+        return int(self.theta.size + self.n_w.size + self.m_w.size)
+
+    def unpack(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Theta (m, m, l), N (m, m, l), M (m, l) from a flat state vector (views)."""
+        a, b = self.theta.size, self.theta.size + self.n_w.size
+        return (
+            state[:a].reshape(self.theta.shape),
+            state[a:b].reshape(self.n_w.shape),
+            state[b:].reshape(self.m_w.shape),
         )
+
+    def continuous(
+        self,
+        point: RefPoint,
+        q: np.ndarray,
+        dq: np.ndarray,
+        x: np.ndarray,
+        dx: np.ndarray,
+        J: np.ndarray,
+        Jdot: np.ndarray,
+        state: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Law (37) with the weights at ``state``, and the laws (42)-(44) there."""
+        weights = self.unpack(state)
+        t = self.terms(
+            point.xd, point.dxd, point.ddxd, point.beta, point.beta_dot, q, dq, x, dx, weights
+        )
+        self._eps, self._hx, self._cx, self._gx = t.eps, t.hx, t.cx, t.gx
+        return J.T @ t.tau_x, np.concatenate([w.ravel() for w in self.rates(t, weights)])
 
     def estimates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """H_x^, C_x^, g_x^ used by the latest torque."""

@@ -7,6 +7,7 @@ holds one of each (with the funnel, the trajectory and the gains).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from ..values import check_fields, require, require_positive
 
@@ -67,19 +68,30 @@ class InitialState:
 
 @dataclass(frozen=True)
 class Timing:
-    """Sampled-data timing.
+    """How time is simulated: a sampled-data controller, or the paper's continuous setting.
 
     Attributes:
         duration: simulated time [s].
-        control_period: Ts, the controller's period [s]; torque held over each period.
+        control_period: Ts, the controller's period [s]; torque held over each period
+            (``sampled``); in ``continuous`` mode, the grid the run is recorded on.
         plant_substeps: RK4 steps of the plant per control period (numerics, not control).
         model_log_period: how often H_x, C_x, g_x (true and estimated) are logged [s].
+        mode: ``sampled`` (a digital controller at 1/Ts, torque held) or ``continuous``
+            (the closed loop as one ODE in q, dq and the controller's state, as the paper's
+            Simulink model: an adaptive Runge-Kutta method).
+        rtol: relative tolerance of the continuous mode's error control [-].
+        atol: absolute tolerance of the same, on every state [rad, rad/s, weights].
+        max_step: largest step of the continuous mode's integrator [s].
     """
 
     duration: float = 10.0
     control_period: float = 5e-5
     plant_substeps: int = 1
     model_log_period: float = 1e-3
+    mode: Literal["sampled", "continuous"] = "sampled"
+    rtol: float = 1e-5
+    atol: float = 1e-8
+    max_step: float = 1e-2
 
     def __post_init__(self) -> None:
         check_fields(self, "timing")
@@ -91,6 +103,7 @@ class Timing:
             f"at most timing.duration = {self.duration} [s]",
         )
         require(self.plant_substeps >= 1, "timing.plant_substeps", self.plant_substeps, ">= 1")
+        require_positive(self, "timing", "rtol", "atol", "max_step")
 
     @property
     def steps(self) -> int:

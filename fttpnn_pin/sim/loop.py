@@ -18,17 +18,22 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from .._version import __version__
+from ..control.base import Reference
 from ..errors import SimulationDiverged
 from ..model.arm import Arm
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario, scenario_to_dict
+from ..scenario.parts import Guard
+from .continuous import METHOD, check_continuous, python_continuous
 from .diagnosis import divergence_hint
-from .plant import Plant
+from .engine import control_spec, native_arm, select
+from .plant import Plant, with_tip_mass
 from .recorder import Recorder
 from .results import Run
 from .setup import Prepared, prepare
@@ -40,16 +45,232 @@ ProgressFn = Callable[[float], None]
 
 @dataclass(frozen=True, eq=False)
 class LoopResult:
-    """What the step loop leaves: the logs, the plant as it ended, and the wall time [s]."""
+    """What the step loop leaves: the logs, the plant's damping, when the payload landed
+    (-1: never), the wall time [s] and what ran it (the engine, and its statistics)."""
 
     log: Recorder
-    plant: Plant
+    damping: np.ndarray | None
     payload_step: int
     wall_time: float
+    engine: dict[str, Any]
 
 
-def run_loop(run: Prepared, progress: ProgressFn | None = None) -> LoopResult:
-    """Step the prepared run to its end (raises :class:`SimulationDiverged` on the way)."""
+def _payload_step(scenario: Scenario) -> int:
+    """The control instant from which the payload rides on the tip (-1: no payload)."""
+    payload, ts = scenario.payload, scenario.timing.control_period
+    return int(np.ceil(payload.time / ts - 1e-9)) if payload.mass > 0 else -1
+
+
+def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "auto") -> LoopResult:
+    """Step the prepared run to its end (raises :class:`SimulationDiverged` on the way).
+
+    Args:
+        engine: ``auto``, ``compiled`` or ``python`` (:func:`fttpnn_pin.sim.engine.select`).
+    """
+    module = select(engine)
+    if run.scenario.timing.mode == "continuous":
+        check_continuous(run.scenario)
+        if module is not None:
+            return _native_continuous(run, module, progress)
+        log, info = python_continuous(run, progress)
+        damping = np.array(run.arm.model.damping, dtype=float)
+        wall = info.pop("wall_time")
+        return LoopResult(
+            log,
+            damping if np.any(damping) else None,
+            _payload_step(run.scenario),
+            wall,
+            {"engine": "python", **info},
+        )
+    if module is not None:
+        return _native_loop(run, module, progress)
+    return _python_loop(run, progress)
+
+
+def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None) -> LoopResult:
+    """The compiled step loop, advanced a hundredth of the run at a time (for progress)."""
+    scenario, arm, ref = run.scenario, run.arm, run.reference
+    timing, guard = scenario.timing, scenario.guard
+    steps = timing.steps
+    model_every = max(1, round(timing.model_log_period / ref.control_period))
+    fttpnn = run.controller_name == "fttpnn"
+    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=fttpnn)
+    payload_step = _payload_step(scenario)
+    damping = np.array(arm.model.damping, dtype=float)
+    loop = module.Loop()
+    loop.steps, loop.dt, loop.substeps = steps, ref.control_period, timing.plant_substeps
+    loop.model_every = model_every
+    loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
+    loop.payload_step = payload_step
+    loop.damping = damping
+    heavier = (
+        native_arm(module, arm, with_tip_mass(arm, scenario.payload.mass).model)
+        if payload_step >= 0
+        else None
+    )
+    model, state = log.model, log.state
+    stepper = module.SampledRun(
+        plant=native_arm(module, arm),
+        nominal=native_arm(module, arm),
+        payload=heavier,
+        control=control_spec(module, run.controller_name, scenario, arm),
+        loop=loop,
+        xd=np.ascontiguousarray(ref.xd),
+        dxd=np.ascontiguousarray(ref.dxd),
+        ddxd=np.ascontiguousarray(ref.ddxd),
+        beta=np.ascontiguousarray(ref.beta),
+        beta_dot=np.ascontiguousarray(ref.beta_dot),
+        q=state["q"],
+        dq=state["dq"],
+        tau=state["tau"],
+        x=state["x"],
+        dx=state["dx"],
+        hx_true=model["Hx_true"],
+        cx_true=model["Cx_true"],
+        gx_true=model["gx_true"],
+        tau_cmd=None,
+        eps=log.eps,
+        hx_hat=model.get("Hx_hat"),
+        cx_hat=model.get("Cx_hat"),
+        gx_hat=model.get("gx_hat"),
+        q_noise=None,
+        dq_noise=None,
+        disturbance=None,
+        q0=run.q0,
+        dq0=run.dq0,
+    )
+    chunk = max(1, steps // 100)
+    started = time.perf_counter()
+    done = 0
+    while True:
+        code, step, value, *_ = stepper.advance(done + chunk)
+        if code == 0:
+            done = step
+            if progress is not None:
+                progress(done / max(steps, 1))
+            continue
+        if code == 1:
+            break
+        _diverged(code, int(step), float(value), ref, guard)
+    wall = time.perf_counter() - started
+    if progress is not None:
+        progress(1.0)
+    return LoopResult(
+        log, damping if np.any(damping) else None, payload_step, wall, {"engine": "compiled"}
+    )
+
+
+def _native_continuous(
+    run: Prepared, module: ModuleType, progress: ProgressFn | None
+) -> LoopResult:
+    """The compiled continuous loop (one call: a continuous run takes a fraction of a second)."""
+    scenario, arm = run.scenario, run.arm
+    timing, guard = scenario.timing, scenario.guard
+    steps = timing.steps
+    model_every = max(1, round(timing.model_log_period / timing.control_period))
+    fttpnn = run.controller_name == "fttpnn"
+    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=fttpnn)
+    damping = np.array(arm.model.damping, dtype=float)
+    loop = module.Loop()
+    loop.steps, loop.dt = steps, timing.control_period
+    loop.model_every = model_every
+    loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
+    loop.damping = damping
+    tol = module.Tolerances()
+    tol.rtol, tol.atol, tol.max_step = timing.rtol, timing.atol, timing.max_step
+    reference = module.CircleFunnel()
+    circle, funnel = scenario.trajectory, scenario.funnel
+    u, v = circle.directions()
+    reference.centre, reference.u, reference.v = list(circle.centre), u.tolist(), v.tolist()
+    reference.radius, reference.rate, reference.phase = (
+        circle.radius,
+        circle.angular_rate,
+        circle.phase,
+    )
+    reference.T, reference.beta0, reference.beta_inf = funnel.T, funnel.beta0, funnel.beta_inf
+    reference.L1, reference.L2 = funnel.L1, funnel.L2
+    payload = scenario.payload
+    heavier = (
+        native_arm(module, arm, with_tip_mass(arm, payload.mass).model)
+        if payload.mass > 0
+        else None
+    )
+    model, state = log.model, log.state
+    started = time.perf_counter()
+    code, step, value, t_stop, accepted, rejected, evaluations = module.run_continuous(
+        plant=native_arm(module, arm),
+        nominal=native_arm(module, arm),
+        payload=heavier,
+        payload_time=payload.time if payload.mass > 0 else 0.0,
+        control=control_spec(module, run.controller_name, scenario, arm),
+        reference=reference,
+        loop=loop,
+        tolerances=tol,
+        q=state["q"],
+        dq=state["dq"],
+        tau=state["tau"],
+        x=state["x"],
+        dx=state["dx"],
+        hx_true=model["Hx_true"],
+        cx_true=model["Cx_true"],
+        gx_true=model["gx_true"],
+        tau_cmd=None,
+        eps=log.eps,
+        hx_hat=model.get("Hx_hat"),
+        cx_hat=model.get("Cx_hat"),
+        gx_hat=model.get("gx_hat"),
+        q0=run.q0,
+        dq0=run.dq0,
+    )
+    wall = time.perf_counter() - started
+    if code != 1:
+        _diverged(code, int(step), float(value), run.reference, guard, time_at=float(t_stop))
+    if progress is not None:
+        progress(1.0)
+    return LoopResult(
+        log,
+        damping if np.any(damping) else None,
+        _payload_step(scenario),
+        wall,
+        {
+            "engine": "compiled",
+            "mode": "continuous",
+            "method": METHOD,
+            "rtol": timing.rtol,
+            "atol": timing.atol,
+            "max_step": timing.max_step,
+            "steps_accepted": int(accepted),
+            "steps_rejected": int(rejected),
+            "evaluations": int(evaluations),
+        },
+    )
+
+
+def _diverged(
+    code: int,
+    step: int,
+    value: float,
+    ref: Reference,
+    guard: Guard,
+    time_at: float | None = None,
+) -> None:
+    """Raise the divergence a compiled run reported (status codes of engine.hpp)."""
+    t = float(ref.t[min(step, ref.t.size - 1)]) if time_at is None else time_at
+    if code == 2:
+        reason = f"|tau| = {value:.3g} N m exceeds guard.max_torque = {guard.max_torque:.3g}"
+    elif code == 3:
+        reason = (
+            f"|dq| = {value:.3g} rad/s exceeds guard.max_joint_speed = {guard.max_joint_speed:.3g}"
+        )
+    elif code == 4:
+        reason = "the Jacobian is singular"
+    else:
+        reason = f"the integrator's step fell to {value:.3g} s"
+    raise SimulationDiverged(t, step, reason)
+
+
+def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
+    """The reference loop: every step in Python, each law in :mod:`fttpnn_pin.control`."""
     scenario, arm, ref, ctrl = run.scenario, run.arm, run.reference, run.controller
     timing, guard = scenario.timing, scenario.guard
     steps = timing.steps
@@ -59,9 +280,7 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None) -> LoopResult:
     kin_data, truth_data = arm.new_data(), arm.new_data()
     report_every = max(1, steps // 100)
     payload = scenario.payload
-    payload_step = (
-        int(np.ceil(payload.time / ref.control_period - 1e-9)) if payload.mass > 0 else -1
-    )
+    payload_step = _payload_step(scenario)
     q, dq = run.q0, run.dq0
     started = time.perf_counter()
     for k in range(steps + 1):
@@ -100,19 +319,19 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None) -> LoopResult:
     wall = time.perf_counter() - started
     if progress is not None:
         progress(1.0)
-    return LoopResult(log, plant, payload_step, wall)
+    return LoopResult(log, plant.damping, payload_step, wall, {"engine": "python"})
 
 
 def finish(run: Prepared, looped: LoopResult) -> Run:
     """The :class:`Run` of a finished loop: its arrays and the meta that reproduces it."""
-    scenario, arm, ref, plant = run.scenario, run.arm, run.reference, looped.plant
+    scenario, arm, ref = run.scenario, run.arm, run.reference
     timing, payload, payload_step = scenario.timing, scenario.payload, looped.payload_step
     meta: dict[str, Any] = {
         "controller": run.controller_name,
         "control_period": ref.control_period,
         "plant_substeps": timing.plant_substeps,
         "plant_integrator": "rk4",
-        "plant_joint_damping": [] if plant.damping is None else plant.damping.tolist(),
+        "plant_joint_damping": [] if looped.damping is None else looped.damping.tolist(),
         "plant_payload": {"mass": payload.mass, "time": float(ref.t[payload_step])}
         if 0 <= payload_step <= timing.steps
         else None,
@@ -126,6 +345,7 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         "duration": float(ref.t[-1]),
         "scenario": scenario_to_dict(scenario),
         "version": __version__,
+        **looped.engine,
     }
     return Run(arrays=looped.log.arrays(ref, run.funnel), meta=meta, wall_time=looped.wall_time)
 
@@ -136,6 +356,7 @@ def simulate(
     *,
     arm: Arm | None = None,
     progress: ProgressFn | None = None,
+    engine: str = "auto",
 ) -> Run:
     """Run one controller on one scenario.
 
@@ -145,6 +366,8 @@ def simulate(
             ``robust``, ``ctc``).
         arm: an already loaded arm (saves reloading in sweeps); default: the scenario's.
         progress: called with the completed fraction, about a hundred times a run.
+        engine: ``auto`` (the compiled engine, or the Python loop if it is not installed),
+            ``compiled`` or ``python`` (the reference loop): :mod:`fttpnn_pin.sim.engine`.
 
     Returns:
         the :class:`Run` (``wall_time`` set); its meta holds everything to reproduce it.
@@ -155,17 +378,17 @@ def simulate(
         FunnelViolationError: FTTP-NN and e(0) breaks (14).
         SimulationDiverged: non-finite or absurd torque or state, with the time.
     """
-    return run_prepared(prepare(scenario, controller, arm), progress)
+    return run_prepared(prepare(scenario, controller, arm), progress, engine)
 
 
-def run_prepared(run: Prepared, progress: ProgressFn | None = None) -> Run:
+def run_prepared(run: Prepared, progress: ProgressFn | None = None, engine: str = "auto") -> Run:
     """Step a :func:`~fttpnn_pin.sim.setup.prepare`-d run and finish it.
 
     Raises:
         SimulationDiverged: with a hint from what was tried (the period, gains, arm scale).
     """
     try:
-        looped = run_loop(run, progress)
+        looped = run_loop(run, progress, engine)
     except SimulationDiverged as exc:
         raise exc.with_hint(divergence_hint(run)) from None
     return finish(run, looped)

@@ -12,21 +12,18 @@ import dataclasses
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from ..model.arm import Arm
 
 __all__ = ["Plant", "rk4_step", "with_tip_mass"]
 
 
-@njit(cache=True)
 def _stage(
     q: np.ndarray, dq: np.ndarray, v: np.ndarray, a: np.ndarray, h: float
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+) -> tuple[np.ndarray, np.ndarray]:
     return q + h * v, dq + h * a
 
 
-@njit(cache=True)
 def _combine(
     q: np.ndarray,
     dq: np.ndarray,
@@ -38,7 +35,7 @@ def _combine(
     a3: np.ndarray,
     a4: np.ndarray,
     h: float,
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+) -> tuple[np.ndarray, np.ndarray]:
     h6 = h / 6.0
     return q + h6 * (dq + 2.0 * (v2 + v3) + v4), dq + h6 * (a1 + 2.0 * (a2 + a3) + a4)
 
@@ -58,8 +55,8 @@ def rk4_step(
         damping: viscous joint damping [N m s/rad] (the URDF's ``<dynamics damping>``,
             which ABA itself ignores), applied as -damping * dq at every stage; None for none.
 
-    The stage arithmetic is compiled (numba): on 2-vectors numpy's per-operation overhead
-    would cost more than the four ABA calls.
+    The reference of the compiled engine's plant (src/native/engine.cpp), which computes the
+    same stages in the same order.
     """
     model = arm.model
     h2 = 0.5 * h

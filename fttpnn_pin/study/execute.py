@@ -166,7 +166,7 @@ def execute(
             return {s.name: _work(*a) for s, a in zip(specs, args, strict=True)}
         finally:
             _SINK = _silent
-    # spawn: workers start clean (no forked Pinocchio or numba state, same on every OS).
+    # spawn: workers start clean (no forked Pinocchio state, the same on every OS).
     ctx = multiprocessing.get_context("spawn")
     queue = ctx.Queue()
     results: dict[str, dict[str, Any]] = {}

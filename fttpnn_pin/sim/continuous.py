@@ -1,0 +1,156 @@
+"""The paper's continuous-time setting: the closed loop as one ODE, recorded on the grid.
+
+``timing.mode = "continuous"``: the state is (q, dq) and the controller's own state (the
+networks' 70 weights for the paper's FTTP-NN, PID's integral), the funnel (12)-(19), the
+transformation and the adaptive laws (42)-(44) act in continuous time
+(:meth:`~fttpnn_pin.control.base.Controller.continuous`), the plant is ``pinocchio.aba``
+on the true model. The paper's own results come from such a model (a Simulink model
+integrated by ode45 at RelTol 1e-3).
+
+The compiled engine integrates it with the Dormand-Prince 5(4) pair under scipy RK45's step
+control, error norm and dense output (src/native/engine.cpp); the Python reference here is
+:func:`scipy.integrate.solve_ivp` with ``method="RK45"`` on the same right-hand side. Both
+record the run on the control grid t_k = k Ts (the same ``run.npz`` layout as a sampled
+run); the meta says the method, the tolerances and the steps taken, rejected and evaluated.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.integrate import solve_ivp
+
+from ..control.base import RefPoint
+from ..control.funnel import Funnel
+from ..errors import ConfigError, SimulationDiverged
+from ..model.workspace import pinocchio_workspace_dynamics
+from ..scenario.core import Scenario
+from .plant import with_tip_mass
+from .recorder import Recorder
+from .setup import Prepared
+
+__all__ = ["METHOD", "check_continuous", "python_continuous", "reference_point"]
+
+METHOD = "DOPRI5: Dormand-Prince 5(4), scipy RK45's error norm, step control and dense output"
+ProgressFn = Callable[[float], None]
+
+
+def check_continuous(scenario: Scenario) -> None:
+    """Refuse, before a continuous run, what only a sampled controller can have."""
+    del scenario  # the sampled-only models of the real-arm issue add their checks here
+
+
+def reference_point(scenario: Scenario, funnel: Funnel, t: float) -> RefPoint:
+    """The reference and the funnel at any time t [s] (not only on the grid)."""
+    xd, dxd, ddxd = scenario.trajectory.evaluate(np.array([t]))
+    return RefPoint(xd[0], dxd[0], ddxd[0], funnel.beta(t), funnel.beta_dot(t))
+
+
+def _payload(scenario: Scenario) -> tuple[float, float]:
+    """(mass [kg], time [s]) of the payload, or (0, inf) for none."""
+    p = scenario.payload
+    return (p.mass, p.time) if p.mass > 0 else (0.0, np.inf)
+
+
+def python_continuous(
+    run: Prepared, progress: ProgressFn | None
+) -> tuple[Recorder, dict[str, Any]]:
+    """The continuous loop in Python: scipy's RK45 on the reference laws.
+
+    Returns:
+        the filled logs and what the integrator did (meta entries).
+
+    Raises:
+        SimulationDiverged: a guard broke, or the integrator gave up; with the time.
+    """
+    scenario, arm, ctrl = run.scenario, run.arm, run.controller
+    timing, guard = scenario.timing, scenario.guard
+    check_continuous(scenario)
+    n, steps = arm.n, timing.steps
+    grid = np.arange(steps + 1) * timing.control_period
+    model_every = max(1, round(timing.model_log_period / timing.control_period))
+    log = Recorder(steps + 1, n, arm.m, model_every, estimates=run.controller_name == "fttpnn")
+    kin, data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
+    damping = np.array(arm.model.damping, dtype=float)
+    mass, landing = _payload(scenario)
+    heavier = with_tip_mass(arm, mass) if mass > 0 else None
+    evaluations = 0
+
+    def kinematics(y: np.ndarray) -> tuple[np.ndarray, ...]:
+        q, dq = y[:n], y[n : 2 * n]
+        return (q, dq, *arm.kinematics(kin, q, dq))
+
+    def rhs_on(model: pin.Model) -> Callable[[float, np.ndarray], np.ndarray]:
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:
+            nonlocal evaluations
+            evaluations += 1
+            q, dq, x, dx, J, Jdot = kinematics(y)
+            point = reference_point(scenario, run.funnel, t)
+            tau, dstate = ctrl.continuous(point, q, dq, x, dx, J, Jdot, y[2 * n :])
+            ddq = pin.aba(model, data, q, dq, tau - damping * dq)
+            return np.concatenate([dq, ddq, dstate])
+
+        return rhs
+
+    y = np.concatenate([run.q0, run.dq0, np.zeros(ctrl.state_size())])
+    segments = [(0.0, min(landing, grid[-1]), arm.model)]
+    if heavier is not None and landing < grid[-1]:
+        segments.append((landing, grid[-1], heavier.model))
+    accepted = rejected = 0
+    started = time.perf_counter()
+    k = 0
+    for t0, t1, model in segments:
+        inside = (
+            grid[(grid >= t0) & (grid <= t1)] if t0 == 0.0 else grid[(grid > t0) & (grid <= t1)]
+        )
+        sol = solve_ivp(
+            rhs_on(model), (t0, t1), y, method="RK45", t_eval=inside, rtol=timing.rtol,
+            atol=timing.atol, max_step=timing.max_step, dense_output=False,
+        )  # fmt: skip
+        accepted += int(sol.t.size)
+        for j, t in enumerate(sol.t):
+            yk = sol.y[:, j]
+            q, dq, x, dx, J, Jdot = kinematics(yk)
+            tau, _ = ctrl.continuous(
+                reference_point(scenario, run.funnel, float(t)), q, dq, x, dx, J, Jdot, yk[2 * n :]
+            )
+            peak = float(np.abs(tau).max())
+            if not peak <= guard.max_torque:
+                raise SimulationDiverged(
+                    float(t), k, f"|tau| = {peak:.3g} N m exceeds guard.max_torque = "
+                    f"{guard.max_torque:.3g}",
+                )  # fmt: skip
+            speed = float(np.abs(dq).max())
+            if not speed <= guard.max_joint_speed:
+                raise SimulationDiverged(
+                    float(t), k, f"|dq| = {speed:.3g} rad/s exceeds guard.max_joint_speed = "
+                    f"{guard.max_joint_speed:.3g}",
+                )  # fmt: skip
+            log.record(k, q, dq, tau, x, dx, ctrl)
+            if k % model_every == 0:
+                plant_arm = heavier if heavier is not None and t >= landing else arm
+                truth = pinocchio_workspace_dynamics(plant_arm, truth_data, q, dq)
+                log.record_model(k, truth, ctrl.estimates())
+            k += 1
+            if progress is not None and k % max(1, steps // 100) == 0:
+                progress(k / (steps + 1))
+        if sol.status != 0:
+            t_fail = float(sol.t[-1]) if sol.t.size else t0
+            raise SimulationDiverged(t_fail, k, f"the integrator stopped: {sol.message}")
+        y = sol.y[:, -1] if sol.t.size else y
+    if k != steps + 1:
+        raise ConfigError("the continuous run did not reach every grid instant")  # a bug guard
+    del rejected  # scipy does not report rejected steps
+    return log, {
+        "mode": "continuous",
+        "method": "scipy RK45 (the Python reference)",
+        "rtol": timing.rtol,
+        "atol": timing.atol,
+        "max_step": timing.max_step,
+        "evaluations": evaluations,
+        "wall_time": time.perf_counter() - started,
+    }

@@ -1,0 +1,151 @@
+"""Which engine runs the loop: the compiled one (:mod:`fttpnn_pin.sim.native`), or the Python
+reference loop when the compiled part is not installed.
+
+The compiled engine runs the whole step loop in C++ — kinematics, the control law, the
+actuator, ZOH + RK4 on Pinocchio's ABA, recording — with no Python in between: it is
+Pinocchio's own ABA (its headers, compiled into the module) on a model rebuilt joint by joint
+from the loaded ``pin.Model`` (:func:`native_arm`). The Python loop of
+:mod:`fttpnn_pin.sim.loop` is the reference it is tested against (tests/test_native.py: every
+law and every Pinocchio call on random states, and whole runs).
+
+If the module cannot be imported (the package was installed where it could not be built, or
+``FTTPNN_PIN_ENGINE=python`` asks for the reference), runs use the Python loop and
+:func:`select` says so once per process on stderr.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..control.registry import controller_info
+from ..errors import ConfigError
+from ..model.arm import Arm
+from ..scenario.core import Scenario
+
+__all__ = [
+    "ENGINES",
+    "control_spec",
+    "native_arm",
+    "native_module",
+    "select",
+]
+
+ENGINES = ("auto", "compiled", "python")
+"""``auto``: the compiled engine when it is installed, else the Python loop (said once)."""
+
+_JOINT_TYPES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
+_said: set[str] = set()
+
+
+def native_module() -> tuple[ModuleType | None, str]:
+    """The compiled module, or None and why it is not there."""
+    if os.environ.get("FTTPNN_PIN_ENGINE", "").lower() == "python":
+        return None, "FTTPNN_PIN_ENGINE=python asks for the Python reference loop"
+    try:
+        from . import native  # type: ignore[attr-defined]
+    except ImportError as exc:
+        return None, f"the compiled engine is not installed ({exc})"
+    return native, ""
+
+
+def select(engine: str = "auto") -> ModuleType | None:
+    """The compiled module to run with, or None for the Python reference loop.
+
+    Args:
+        engine: ``auto`` (the compiled engine if installed), ``compiled`` (required),
+            ``python`` (the reference loop).
+
+    Raises:
+        ConfigError: an unknown engine, or ``compiled`` when it is not installed.
+    """
+    if engine not in ENGINES:
+        raise ConfigError(
+            f"engine = {engine!r}: expected one of {', '.join(ENGINES)}", key="engine"
+        )
+    if engine == "python":
+        return None
+    module, why = native_module()
+    if module is None:
+        if engine == "compiled":
+            raise ConfigError(f"engine 'compiled' is not available: {why}", key="engine")
+        if why not in _said:
+            _said.add(why)
+            print(
+                f"fttpnn-pin: {why}; running the Python reference loop (10-50x slower)",
+                file=sys.stderr,
+            )
+    return module
+
+
+def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> Any:
+    """The engine's copy of ``model`` (default: the arm's own), with the arm's tip and rows.
+
+    Every joint's placement and the body it carries (mass, centre of mass, rotational
+    inertia, armature) are read from the Pinocchio model, so the engine's ABA is Pinocchio's
+    on the same numbers.
+    """
+    model = arm.model if model is None else model
+    spec = module.ArmSpec()
+    joints = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        js = module.JointSpec()
+        js.parent = int(model.parents[j])
+        short = joint.shortname()
+        if short in _JOINT_TYPES:
+            js.type = _JOINT_TYPES[short]
+        else:  # JointModelRevoluteUnaligned (check_joints admits nothing else)
+            js.type = 3
+            js.axis = np.asarray(joint.extract().axis, dtype=float)
+        placement = model.jointPlacements[j]
+        js.rotation = np.array(placement.rotation)
+        js.translation = np.array(placement.translation)
+        inertia = model.inertias[j]
+        js.mass = float(inertia.mass)
+        js.lever = np.array(inertia.lever)
+        js.inertia = np.array(inertia.inertia)
+        js.armature = float(model.armature[joint.idx_v])
+        joints.append(js)
+    spec.joints = joints
+    frame = model.frames[arm.tip_frame_id]
+    spec.tip_parent = int(frame.parentJoint)
+    spec.tip_rotation = np.array(frame.placement.rotation)
+    spec.tip_translation = np.array(frame.placement.translation)
+    spec.gravity = np.array(model.gravity.linear)
+    spec.rows = list(arm.rows)
+    return module.Arm(spec)
+
+
+def control_spec(module: ModuleType, name: str, scenario: Scenario, arm: Arm) -> Any:
+    """The engine's parameters of controller ``name``, from the scenario's sections."""
+    info = controller_info(name)
+    spec = module.ControlSpec()
+    spec.kind = getattr(module.Kind, info.name)
+    if info.name == "fttpnn":
+        from ..control.fttpnn import EPS_LIMIT
+        from ..control.funnel import Funnel
+        from ..control.rbf import node_centres
+
+        g = scenario.fttpnn
+        funnel = Funnel(scenario.funnel)
+        spec.K, spec.Es, spec.Lambda = g.K, g.Es, g.Lambda
+        spec.A, spec.B, spec.C = g.A, g.B, g.C
+        spec.width, spec.leakage = g.width, g.leakage
+        spec.centres = node_centres(g.nodes, g.centre_min, g.centre_max).tolist()
+        spec.transform = g.transform
+        spec.eps_limit = EPS_LIMIT
+        spec.funnel_a, spec.funnel_c = funnel.a, funnel.c
+    elif info.name == "pid":
+        spec.kp, spec.ki, spec.kd = scenario.pid.kp, scenario.pid.ki, scenario.pid.kd
+    elif info.name == "robust":
+        spec.K, spec.Lambda, spec.Es = scenario.robust.K, scenario.robust.Lambda, scenario.robust.Es
+    elif info.name == "ctc":
+        spec.kp, spec.kd = scenario.ctc.kp, scenario.ctc.kd
+        spec.damping = np.array(arm.model.damping, dtype=float).tolist()
+    return spec

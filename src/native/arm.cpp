@@ -1,0 +1,169 @@
+// The only translation unit that includes Pinocchio: see arm.hpp.
+#include "arm.hpp"
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <Eigen/LU>
+
+#include <stdexcept>
+
+namespace pinocchio {
+
+// The joints the package accepts (fttpnn_pin.model.urdf.check_joints: 1-DOF revolute),
+// and the mimic joint Pinocchio's generic model code refers to.
+template <typename _Scalar, int _Options>
+struct JointCollectionRevoluteTpl {
+  typedef _Scalar Scalar;
+  static constexpr int Options = _Options;
+  typedef JointModelRevoluteTpl<Scalar, Options, 0> JointModelRX;
+  typedef JointModelRevoluteTpl<Scalar, Options, 1> JointModelRY;
+  typedef JointModelRevoluteTpl<Scalar, Options, 2> JointModelRZ;
+  typedef JointModelRevoluteUnalignedTpl<Scalar, Options> JointModelRevoluteUnaligned;
+  typedef JointModelMimicTpl<Scalar, Options, ::pinocchio::JointCollectionRevoluteTpl>
+      JointModelMimic;
+  typedef boost::variant<JointModelRX, JointModelRY, JointModelRZ, JointModelRevoluteUnaligned,
+                         boost::recursive_wrapper<JointModelMimic>>
+      JointModelVariant;
+  typedef JointDataRevoluteTpl<Scalar, Options, 0> JointDataRX;
+  typedef JointDataRevoluteTpl<Scalar, Options, 1> JointDataRY;
+  typedef JointDataRevoluteTpl<Scalar, Options, 2> JointDataRZ;
+  typedef JointDataRevoluteUnalignedTpl<Scalar, Options> JointDataRevoluteUnaligned;
+  typedef JointDataMimicTpl<Scalar, Options, ::pinocchio::JointCollectionRevoluteTpl>
+      JointDataMimic;
+  typedef boost::variant<JointDataRX, JointDataRY, JointDataRZ, JointDataRevoluteUnaligned,
+                         boost::recursive_wrapper<JointDataMimic>>
+      JointDataVariant;
+};
+
+}  // namespace pinocchio
+
+namespace fttpnn {
+
+namespace pin = pinocchio;
+using PinModel = pin::ModelTpl<double, 0, pin::JointCollectionRevoluteTpl>;
+using PinData = pin::DataTpl<double, 0, pin::JointCollectionRevoluteTpl>;
+using Collection = pin::JointCollectionRevoluteTpl<double, 0>;
+using Matrix6x = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+
+struct Arm::Impl {
+  PinModel model;
+  PinData data;
+  pin::FrameIndex tip = 0;
+  std::vector<int> rows;
+  Matrix6x J6, Jdot6;
+  Eigen::VectorXd qd, vd, td;  // Pinocchio's own vector type, for its calls
+
+  explicit Impl(const ArmSpec& spec) : rows(spec.rows) {
+    int index = 0;
+    for (const JointSpec& j : spec.joints) {
+      ++index;
+      pin::SE3 placement(j.rotation, j.translation);
+      const std::string name = "j" + std::to_string(index);
+      pin::JointIndex id = 0;
+      switch (j.type) {
+        case 0:
+          id = model.addJoint(j.parent, Collection::JointModelRX(), placement, name);
+          break;
+        case 1:
+          id = model.addJoint(j.parent, Collection::JointModelRY(), placement, name);
+          break;
+        case 2:
+          id = model.addJoint(j.parent, Collection::JointModelRZ(), placement, name);
+          break;
+        case 3:
+          id = model.addJoint(j.parent, Collection::JointModelRevoluteUnaligned(j.axis),
+                              placement, name);
+          break;
+        default:
+          throw std::invalid_argument("unsupported joint type");
+      }
+      model.appendBodyToJoint(id, pin::Inertia(j.mass, j.lever, j.inertia), pin::SE3::Identity());
+      model.armature[model.joints[id].idx_v()] = j.armature;
+    }
+    model.gravity.linear(spec.gravity);
+    model.addFrame(pin::FrameTpl<double, 0>(
+        "tip", static_cast<pin::JointIndex>(spec.tip_parent), 0,
+        pin::SE3(spec.tip_rotation, spec.tip_translation), pin::OP_FRAME));
+    tip = model.getFrameId("tip");
+    data = PinData(model);
+    J6 = Matrix6x::Zero(6, model.nv);
+    Jdot6 = Matrix6x::Zero(6, model.nv);
+    qd.resize(model.nq);
+    vd.resize(model.nv);
+    td.resize(model.nv);
+  }
+};
+
+Arm::Arm(const ArmSpec& spec) : impl_(std::make_unique<Impl>(spec)), rows_(spec.rows) {
+  n_ = impl_->model.nv;
+  if (n_ > kMaxDof) throw std::invalid_argument("too many joints for the engine");
+}
+Arm::~Arm() = default;
+Arm::Arm(Arm&&) noexcept = default;
+Arm& Arm::operator=(Arm&&) noexcept = default;
+
+void Arm::kinematics(const Vec& q, const Vec& dq, Vec& x, Vec& dx, Mat& J, Mat& Jdot) {
+  Impl& s = *impl_;
+  s.qd = q;
+  s.vd = dq;
+  pin::computeJointJacobiansTimeVariation(s.model, s.data, s.qd, s.vd);
+  pin::updateFramePlacements(s.model, s.data);
+  s.J6.setZero();
+  s.Jdot6.setZero();
+  pin::getFrameJacobian(s.model, s.data, s.tip, pin::LOCAL_WORLD_ALIGNED, s.J6);
+  pin::getFrameJacobianTimeVariation(s.model, s.data, s.tip, pin::LOCAL_WORLD_ALIGNED, s.Jdot6);
+  const int m = static_cast<int>(s.rows.size());
+  x.resize(m);
+  dx.resize(m);
+  J.resize(m, n_);
+  Jdot.resize(m, n_);
+  const auto& position = s.data.oMf[s.tip].translation();
+  for (int i = 0; i < m; ++i) {
+    x[i] = position[s.rows[i]];
+    J.row(i) = s.J6.row(s.rows[i]);
+    Jdot.row(i) = s.Jdot6.row(s.rows[i]);
+  }
+  dx.noalias() = J * dq;
+}
+
+void Arm::aba(const Vec& q, const Vec& dq, const Vec& tau, Vec& ddq) {
+  Impl& s = *impl_;
+  s.qd = q;
+  s.vd = dq;
+  s.td = tau;
+  ddq = pin::aba(s.model, s.data, s.qd, s.vd, s.td);
+}
+
+void Arm::joint_dynamics(const Vec& q, const Vec& dq, Mat& H, Mat& C, Vec& g) {
+  Impl& s = *impl_;
+  s.qd = q;
+  s.vd = dq;
+  pin::crba(s.model, s.data, s.qd);
+  H = s.data.M;
+  H.triangularView<Eigen::StrictlyLower>() = H.transpose().triangularView<Eigen::StrictlyLower>();
+  C = pin::computeCoriolisMatrix(s.model, s.data, s.qd, s.vd);
+  g = pin::computeGeneralizedGravity(s.model, s.data, s.qd);
+}
+
+void workspace_dynamics(const Mat& H, const Mat& C, const Vec& g, const Mat& J,
+                        const Mat& Jdot, Mat& Hx, Mat& Cx, Vec& gx) {
+  // As fttpnn_pin.model.workspace.workspace_dynamics: two solves with J^T.
+  const int n = static_cast<int>(J.rows());
+  Eigen::PartialPivLU<Mat> jt(J.transpose());
+  Mat first(n, 3 * n + 1);
+  first << H.transpose(), C.transpose(), Jdot.transpose(), g;
+  first = jt.solve(first);
+  Mat second(n, 2 * n);
+  second << first.leftCols(n).transpose(), first.middleCols(n, n).transpose();
+  second = jt.solve(second);
+  Hx = second.leftCols(n);
+  Cx = second.rightCols(n) - Hx * first.middleCols(2 * n, n).transpose();
+  gx = first.col(3 * n);
+}
+
+}  // namespace fttpnn

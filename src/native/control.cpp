@@ -1,0 +1,222 @@
+#include "control.hpp"
+
+#include <Eigen/LU>
+
+#include <algorithm>
+#include <cmath>
+
+namespace fttpnn {
+
+namespace {
+
+double sign(double v) { return static_cast<double>((v > 0.0) - (v < 0.0)); }
+
+}  // namespace
+
+Controller::Controller(const ControlSpec& spec, int n, int m, Arm* nominal)
+    : spec_(spec),
+      n_(n),
+      m_(m),
+      nodes_(static_cast<int>(spec.centres.size())),
+      nominal_(nominal),
+      eps_(Vec::Zero(m)),
+      dxr_(m),
+      ddxr_(m),
+      r_(m),
+      tau_x_(m),
+      gx_(Vec::Zero(m)),
+      hx_(Mat::Zero(m, m)),
+      cx_(Mat::Zero(m, m)) {
+  if (spec.kind == Kind::Fttpnn) {
+    state_.assign(static_cast<size_t>(2 * m * m * nodes_ + m * nodes_), 0.0);  // zero (Sec. 4)
+    s_phi_.resize(nodes_);
+    s_big_.resize(nodes_);
+    big_.resize(2 * n);
+  } else if (spec.kind == Kind::Pid) {
+    state_.assign(m, 0.0);
+  }
+}
+
+void Controller::set_state(const double* values) {
+  std::copy(values, values + state_.size(), state_.begin());
+}
+
+void Controller::basis(const double* inputs, int size, std::vector<double>& out) const {
+  // (8): s_j = exp(-||Xi - c_j 1||^2 / b^2), the same centre on every input
+  const double inv_b2 = 1.0 / (spec_.width * spec_.width);
+  for (int j = 0; j < nodes_; ++j) {
+    double acc = 0.0;
+    for (int i = 0; i < size; ++i) {
+      const double d = inputs[i] - spec_.centres[j];
+      acc += d * d;
+    }
+    out[j] = std::exp(-acc * inv_b2);
+  }
+}
+
+void Controller::fttpnn_terms(const RefPoint& ref, const Measured& s, const double* weights) {
+  const double lam = spec_.Lambda, a = spec_.funnel_a, c = spec_.funnel_c;
+  const double zmax = 0.5 * M_PI - std::atan(1.0 / spec_.eps_limit);
+  for (int i = 0; i < m_; ++i) {
+    const double e = ref.xd[i] - s.x[i];
+    const double de = ref.dxd[i] - s.dx[i];
+    double eps, deps;
+    if (spec_.transform) {  // (17)-(19) and its rate, as fttpnn_pin.control.funnel
+      const double z = e / ref.beta;
+      double arg = (z - c) / a;
+      arg = std::min(std::max(arg, -zmax), zmax);
+      eps = std::tan(arg);
+      deps = (1.0 + eps * eps) / a * (de - z * ref.beta_dot) / ref.beta;
+    } else {
+      eps = e;
+      deps = de;
+    }
+    eps_[i] = eps;
+    dxr_[i] = ref.dxd[i] + lam * eps;
+    ddxr_[i] = ref.ddxd[i] + lam * deps;
+    r_[i] = de + lam * eps;
+  }
+  for (int i = 0; i < n_; ++i) {
+    big_[i] = s.q[i];
+    big_[n_ + i] = s.dq[i];
+  }
+  basis(s.q.data(), n_, s_phi_);
+  basis(big_.data(), 2 * n_, s_big_);
+  const int l = nodes_;
+  const double* theta = weights;
+  const double* n_w = weights + m_ * m_ * l;
+  const double* m_w = weights + 2 * m_ * m_ * l;
+  for (int k = 0; k < m_; ++k) {  // (33)-(35) without the modelling errors
+    for (int j = 0; j < m_; ++j) {
+      double h = 0.0, cc = 0.0;
+      for (int q = 0; q < l; ++q) {
+        h += theta[(k * m_ + j) * l + q] * s_phi_[q];
+        cc += n_w[(k * m_ + j) * l + q] * s_big_[q];
+      }
+      hx_(k, j) = h;
+      cx_(k, j) = cc;
+    }
+    double g = 0.0;
+    for (int q = 0; q < l; ++q) g += m_w[k * l + q] * s_phi_[q];
+    gx_[k] = g;
+  }
+  for (int k = 0; k < m_; ++k) {  // (37)
+    double acc = gx_[k] + spec_.K * r_[k] + spec_.Es * sign(r_[k]);
+    for (int j = 0; j < m_; ++j) acc += hx_(k, j) * ddxr_[j] + cx_(k, j) * dxr_[j];
+    tau_x_[k] = acc;
+  }
+}
+
+void Controller::sampled(const RefPoint& ref, const Measured& s, double dt, Vec& tau) {
+  tau.resize(n_);
+  switch (spec_.kind) {
+    case Kind::Fttpnn: {
+      fttpnn_terms(ref, s, state_.data());
+      const int l = nodes_;
+      double* theta = state_.data();
+      double* n_w = theta + m_ * m_ * l;
+      double* m_w = theta + 2 * m_ * m_ * l;
+      if (spec_.leakage != 0.0) {
+        const double keep = 1.0 - spec_.leakage * dt;
+        for (double& w : state_) w *= keep;
+      }
+      for (int k = 0; k < m_; ++k) {  // one explicit-Euler step of (42)-(44)
+        const double rk = r_[k] * dt;
+        for (int j = 0; j < m_; ++j) {
+          const double fa = spec_.A * rk * ddxr_[j];
+          const double fb = spec_.B * rk * dxr_[j];
+          for (int q = 0; q < l; ++q) {
+            theta[(k * m_ + j) * l + q] += fa * s_phi_[q];
+            n_w[(k * m_ + j) * l + q] += fb * s_big_[q];
+          }
+        }
+        const double fc = spec_.C * rk;
+        for (int q = 0; q < l; ++q) m_w[k * l + q] += fc * s_phi_[q];
+      }
+      for (int jnt = 0; jnt < n_; ++jnt) {
+        double acc = 0.0;
+        for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
+        tau[jnt] = acc;
+      }
+      return;
+    }
+    case Kind::Pid: {
+      for (int i = 0; i < m_; ++i) {
+        const double e = ref.xd[i] - s.x[i];
+        const double de = ref.dxd[i] - s.dx[i];
+        tau_x_[i] = spec_.kp * e + spec_.ki * state_[i] + spec_.kd * de;
+        state_[i] += dt * e;  // rectangle rule, after the torque
+      }
+      tau.noalias() = s.J.transpose() * tau_x_;
+      return;
+    }
+    default:
+      continuous(ref, s, nullptr, tau, nullptr);
+  }
+}
+
+void Controller::continuous(const RefPoint& ref, const Measured& s, const double* state,
+                            Vec& tau, double* dstate) {
+  tau.resize(n_);
+  switch (spec_.kind) {
+    case Kind::Fttpnn: {
+      fttpnn_terms(ref, s, state);
+      for (int jnt = 0; jnt < n_; ++jnt) {
+        double acc = 0.0;
+        for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
+        tau[jnt] = acc;
+      }
+      if (dstate == nullptr) return;
+      const int l = nodes_;
+      const int size = static_cast<int>(state_.size());
+      for (int i = 0; i < size; ++i) dstate[i] = -spec_.leakage * state[i];
+      double* theta = dstate;
+      double* n_w = dstate + m_ * m_ * l;
+      double* m_w = dstate + 2 * m_ * m_ * l;
+      for (int k = 0; k < m_; ++k) {  // (42)-(44)
+        for (int j = 0; j < m_; ++j) {
+          const double fa = spec_.A * r_[k] * ddxr_[j];
+          const double fb = spec_.B * r_[k] * dxr_[j];
+          for (int q = 0; q < l; ++q) {
+            theta[(k * m_ + j) * l + q] += fa * s_phi_[q];
+            n_w[(k * m_ + j) * l + q] += fb * s_big_[q];
+          }
+        }
+        const double fc = spec_.C * r_[k];
+        for (int q = 0; q < l; ++q) m_w[k * l + q] += fc * s_phi_[q];
+      }
+      return;
+    }
+    case Kind::Pid: {
+      for (int i = 0; i < m_; ++i) {
+        const double e = ref.xd[i] - s.x[i];
+        const double de = ref.dxd[i] - s.dx[i];
+        tau_x_[i] = spec_.kp * e + spec_.ki * state[i] + spec_.kd * de;
+        if (dstate != nullptr) dstate[i] = e;
+      }
+      tau.noalias() = s.J.transpose() * tau_x_;
+      return;
+    }
+    case Kind::Robust: {
+      for (int i = 0; i < m_; ++i) {
+        const double r = (ref.dxd[i] - s.dx[i]) + spec_.Lambda * (ref.xd[i] - s.x[i]);
+        tau_x_[i] = spec_.K * r + spec_.Es * sign(r);
+      }
+      tau.noalias() = s.J.transpose() * tau_x_;
+      return;
+    }
+    case Kind::Ctc: {
+      Vec cmd(m_);
+      for (int i = 0; i < m_; ++i) {
+        cmd[i] = ref.ddxd[i] + spec_.kd * (ref.dxd[i] - s.dx[i]) + spec_.kp * (ref.xd[i] - s.x[i]);
+      }
+      Vec ddq = s.J.partialPivLu().solve(cmd - s.Jdot * s.dq);
+      nominal_->joint_dynamics(s.q, s.dq, H_, Cm_, g_);
+      tau = H_ * ddq + Cm_ * s.dq + g_;
+      for (int i = 0; i < n_; ++i) tau[i] += spec_.damping[i] * s.dq[i];
+      return;
+    }
+  }
+}
+
+}  // namespace fttpnn

@@ -1,0 +1,89 @@
+// The control laws, as fttpnn_pin.control computes them (the Python code is the reference;
+// tests/test_native.py pins each law to it on random states).
+//
+// FTTP-NN: law (37) with adaptive laws (42)-(44), driven by eps = Z(e / beta) (17)-(19);
+// PID, robust (K r + Es sgn r on the raw error) and ideal computed torque on the nominal
+// model. Each law has a sampled form (torque at t_k, then the state advanced one period by
+// explicit Euler) and a continuous form (torque and the state's time derivative), for the
+// two timing modes.
+#pragma once
+
+#include "arm.hpp"
+
+#include <vector>
+
+namespace fttpnn {
+
+enum class Kind { Fttpnn = 0, Pid = 1, Robust = 2, Ctc = 3 };
+
+struct ControlSpec {
+  Kind kind = Kind::Fttpnn;
+  // FTTP-NN (37), (42)-(44), (8), (17)-(19)
+  double K = 30.0, Es = 0.5, Lambda = 15.0, A = 2.0, B = 0.1, C = 5.0;
+  double width = 10.0, leakage = 0.0;
+  std::vector<double> centres;
+  bool transform = true;
+  double eps_limit = 1e6;
+  double funnel_a = 2.0 / 3.141592653589793, funnel_c = 0.0;
+  // PID: kp e + ki int e + kd de; robust: K r + Es sgn r, r = de + Lambda e; CTC: kp, kd
+  double kp = 450.0, ki = 1687.5, kd = 30.0;
+  // CTC: the nominal model's joint damping, part of the true model it inverts
+  std::vector<double> damping;
+};
+
+// The reference at one instant: x_d and its derivatives, the funnel's beta and its rate.
+struct RefPoint {
+  const double* xd;
+  const double* dxd;
+  const double* ddxd;
+  double beta;
+  double beta_dot;
+};
+
+// What a controller measured at one instant (joint state and the arm's kinematics at it).
+struct Measured {
+  const Vec& q;
+  const Vec& dq;
+  const Vec& x;
+  const Vec& dx;
+  const Mat& J;
+  const Mat& Jdot;
+};
+
+class Controller {
+ public:
+  Controller(const ControlSpec& spec, int n, int m, Arm* nominal);
+
+  int state_size() const { return static_cast<int>(state_.size()); }
+  const std::vector<double>& state() const { return state_; }
+  void set_state(const double* values);
+
+  // Sampled form: the torque to hold over [t_k, t_k + dt), then the state one period on.
+  void sampled(const RefPoint& ref, const Measured& s, double dt, Vec& tau);
+  // Continuous form: the torque at a state, and the state's derivative (into dstate).
+  void continuous(const RefPoint& ref, const Measured& s, const double* state, Vec& tau,
+                  double* dstate);
+
+  // The latest eps (FTTP-NN) and network estimates H_x^, C_x^, g_x^.
+  const Vec& eps() const { return eps_; }
+  const Mat& hx() const { return hx_; }
+  const Mat& cx() const { return cx_; }
+  const Vec& gx() const { return gx_; }
+
+ private:
+  // FTTP-NN's terms at a state: eps, dx_r, ddx_r, r, the bases, the estimates, tau_x.
+  void fttpnn_terms(const RefPoint& ref, const Measured& s, const double* weights);
+  void basis(const double* inputs, int size, std::vector<double>& out) const;
+
+  ControlSpec spec_;
+  int n_, m_, nodes_;
+  Arm* nominal_;
+  std::vector<double> state_;  // FTTP-NN: Theta (m, m, l), N (m, m, l), M (m, l); PID: int e
+  Vec eps_, dxr_, ddxr_, r_, tau_x_, gx_;
+  Mat hx_, cx_;
+  std::vector<double> s_phi_, s_big_, big_;
+  Mat H_, Cm_;
+  Vec g_;
+};
+
+}  // namespace fttpnn

@@ -1,0 +1,125 @@
+// The closed loop, compiled: the sampled-data loop and the continuous-time loop.
+//
+// Sampled (fttpnn_pin.sim.loop is the reference): every control period the controller reads
+// the measured state and the nominal arm's kinematics, returns a torque, the actuator applies
+// it (saturation, rate limit) and holds it while the plant, pinocchio::aba on the true model,
+// is integrated by fixed-step RK4. Continuous (fttpnn_pin.sim.continuous is the reference):
+// the same laws in continuous time, the closed loop one ODE in (q, dq, controller state),
+// integrated by the Dormand-Prince 5(4) pair with scipy's RK45 step control and dense output,
+// recorded on the control grid.
+#pragma once
+
+#include "arm.hpp"
+#include "control.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace fttpnn {
+
+// Where a run is written: row-major arrays the caller owns, one row per control instant
+// (N rows) or per model-log instant (K rows). Optional outputs are null.
+struct Outputs {
+  double* q = nullptr;        // (N, n)
+  double* dq = nullptr;       // (N, n)
+  double* tau = nullptr;      // (N, n) applied torque
+  double* tau_cmd = nullptr;  // (N, n) commanded torque, or null
+  double* x = nullptr;        // (N, m)
+  double* dx = nullptr;       // (N, m)
+  double* eps = nullptr;      // (N, m), FTTP-NN only, or null
+  double* hx_true = nullptr;  // (K, m, m)
+  double* cx_true = nullptr;  // (K, m, m)
+  double* gx_true = nullptr;  // (K, m)
+  double* hx_hat = nullptr;   // (K, m, m), FTTP-NN only, or null
+  double* cx_hat = nullptr;
+  double* gx_hat = nullptr;
+};
+
+// The reference on the control grid (sampled mode): rows of x_d, its derivatives, beta.
+struct GridReference {
+  const double* xd = nullptr;    // (N, m)
+  const double* dxd = nullptr;   // (N, m)
+  const double* ddxd = nullptr;  // (N, m)
+  const double* beta = nullptr;  // (N,)
+  const double* beta_dot = nullptr;
+};
+
+// The reference as functions of time (continuous mode): the circle and the funnel (12),
+// as fttpnn_pin.scenario.trajectory.Circle and fttpnn_pin.control.funnel.Funnel.
+struct CircleFunnel {
+  std::vector<double> centre, u, v;
+  double radius = 0.5, rate = 0.0, phase = 0.0;
+  double T = 1.0, beta0 = 1.0, beta_inf = 0.03, L1 = 0.5, L2 = 0.3;
+  void at(double t, double* xd, double* dxd, double* ddxd, double& beta, double& beta_dot) const;
+};
+
+struct Loop {
+  int steps = 0;            // control periods; N = steps + 1 instants
+  double dt = 5e-5;         // control period [s]
+  int substeps = 1;         // RK4 steps per period (sampled)
+  int model_every = 20;     // log the true (and estimated) H_x, C_x, g_x every this many
+  double max_torque = 1e8;  // divergence guards
+  double max_speed = 1e4;
+  int payload_step = -1;    // from this instant on the plant is the payload model
+  Vec damping;              // the plant's joint damping [N m s/rad]
+  Vec torque_limit;         // saturation |tau_i| <= limit_i (inf: none)
+  Vec rate_limit;           // |dtau_i/dt| <= rate_i [N m/s] (inf: none)
+  int delay = 0;            // measurement delay [control periods]
+  double q_quantum = 0.0;   // encoder resolution [rad] (0: none)
+  const double* q_noise = nullptr;      // (N, n) added to the measured q, or null
+  const double* dq_noise = nullptr;     // (N, n) added to the measured dq, or null
+  const double* disturbance = nullptr;  // (N, n) external joint torque held over a period
+};
+
+// How a run ended (or paused): see fttpnn_pin.sim.engine.
+struct Status {
+  int code = 0;  // 0 paused at `step`, 1 finished, 2 |tau| guard, 3 |dq| guard, 4 J singular,
+                 // 5 the integrator's step underflowed
+  int64_t step = 0;
+  double value = 0.0;
+  double time = 0.0;
+  int64_t accepted = 0, rejected = 0, evaluations = 0;  // continuous mode
+};
+
+class SampledRun {
+ public:
+  SampledRun(Arm* plant, Arm* nominal, Arm* payload, const ControlSpec& control,
+             const GridReference& ref, const Loop& loop, const Outputs& out, const Vec& q0,
+             const Vec& dq0);
+  // Run control instants up to `until` (exclusive; the last instant is `steps`).
+  Status advance(int64_t until);
+
+ private:
+  void measure(int64_t k);
+  void plant_period(const Vec& tau, int64_t k);
+  void record_model(int64_t k);
+
+  Arm* plant_;
+  Arm* nominal_;
+  Arm* payload_;
+  Controller ctrl_;
+  GridReference ref_;
+  Loop loop_;
+  Outputs out_;
+  int n_, m_;
+  int64_t k_ = 0;
+  Vec q_, dq_, qm_, dqm_, x_, dx_, xm_, dxm_, tau_cmd_, tau_, tau_prev_, ddq_;
+  Mat J_, Jdot_, Jm_, Jdotm_, H_, C_, Hx_, Cx_;
+  Vec g_, gx_;
+  std::vector<Vec> history_q_, history_dq_;
+  bool sensed_;  // whether the controller's measurement differs from the true state
+};
+
+struct Tolerances {
+  double rtol = 1e-6;
+  double atol = 1e-9;
+  double max_step = 1e-2;
+  double first_step = 0.0;  // 0: chosen as scipy does
+};
+
+// The continuous loop from t = 0 to steps * dt; the grid instants are recorded.
+Status run_continuous(Arm* plant, Arm* nominal, Arm* payload, double payload_time,
+                      const ControlSpec& control, const CircleFunnel& ref, const Loop& loop,
+                      const Tolerances& tol, const Outputs& out, const Vec& q0, const Vec& dq0);
+
+}  // namespace fttpnn
