@@ -71,8 +71,21 @@ SPECS: tuple[RunSpec, ...] = (
     RunSpec("pid", "pid", (), "PID"),
     RunSpec("pid_substeps2", "pid", ("timing.plant_substeps=2",), "PID, 2 substeps"),
     RunSpec("robust", "robust", (), "robust"),
+    RunSpec("fttpnn_Ts0.0125ms", "fttpnn", ("timing.control_period=1.25e-5",), "T_s = 0.0125 ms"),
+    RunSpec("fttpnn_Ts0.00625ms", "fttpnn", ("timing.control_period=6.25e-6",), "T_s = 0.00625 ms"),
+    RunSpec(
+        "fttpnn_continuous", "fttpnn", ('timing.mode="continuous"',), "continuous time (DOPRI5)"
+    ),
 )
 TABLE_ROWS = ("fttpnn_Ts0.1ms", "fttpnn", "fttpnn_Ts0.025ms", "fttpnn_substeps2", "fttpnn_raw")
+TOWARDS_CONTINUOUS = (
+    "fttpnn",
+    "fttpnn_Ts0.025ms",
+    "fttpnn_Ts0.0125ms",
+    "fttpnn_Ts0.00625ms",
+    "fttpnn_continuous",
+)
+"""FTTP-NN as the control period shrinks, and in continuous time: the cross-check."""
 
 
 def run_all(runs_dir: Path, jobs: int = 2, quiet: bool = True) -> dict[str, dict[str, Any]]:
@@ -205,6 +218,16 @@ def render(measured: Mapping[str, Any]) -> str:
         "| IAE [m s] | peak \\|τ\\| [N m] | funnel violations |",
         "|---|---|---|---|---|---|---|",
         *(_row(labels[name], s[name]) for name in TABLE_ROWS),
+        "",
+    ]
+    lines += [
+        "As the control period shrinks, the sampled loop approaches the continuous-time one",
+        '(the paper\'s setting, `timing.mode = "continuous"`, rtol 1e-5):',
+        "",
+        "| FTTP-NN | settle into 0.03 [s] | max \\|e\\| after T [m] | RMS e after T [m] "
+        "| IAE [m s] | peak \\|τ\\| [N m] | funnel violations |",
+        "|---|---|---|---|---|---|---|",
+        *(_row(labels[name], s[name]) for name in TOWARDS_CONTINUOUS),
         "",
     ]
     facts = []

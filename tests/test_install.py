@@ -93,3 +93,39 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
         cwd=elsewhere, env=env, capture_output=True, text=True, check=True,
     ).stdout  # fmt: skip
     assert "native" in engine and "None" not in engine, engine
+
+
+def test_without_a_compiler_the_package_installs_and_runs_slower(tmp_path: Path) -> None:
+    """The engine cannot be built (no working C++ compiler): the build falls back to a
+    pure-Python wheel, which installs and runs the reference loop, and says so once."""
+    src, venv, elsewhere = tmp_path / "src", tmp_path / "venv", tmp_path / "elsewhere"
+    shutil.copytree(REPO, src, symlinks=True, ignore=SKIP)
+    elsewhere.mkdir()
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
+    python = venv / "bin" / "python"
+    site = Path(
+        subprocess.run(
+            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            check=True, capture_output=True, text=True,
+        ).stdout.strip()
+    )  # fmt: skip
+    deps = Path(sysconfig.get_paths()["purelib"])
+    hooks = [p.read_text() for p in sorted(deps.glob("*.pth")) if "fttpnn" not in p.name]
+    (site / "deps.pth").write_text("\n".join([str(deps), *hooks]) + "\n")
+    broken = {**os.environ, "CMAKE_ARGS": "-DCMAKE_CXX_COMPILER=/bin/false"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps",
+         str(src)],
+        env=broken, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert not list((site / "fttpnn_pin" / "sim").glob("native*")), "the engine was built"
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "FTTPNN_PIN_ENGINE")}
+    run = subprocess.run(
+        [str(venv / "bin" / "fttpnn-pin"), "compare", "--duration", "0.005", "--out", "cmp"],
+        cwd=elsewhere, env=env, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    notes = [line for line in run.stderr.splitlines() if "Python reference loop" in line]
+    assert len(notes) == 1, run.stderr  # four controllers ran; the note came once
+    assert "the compiled engine is not installed" in notes[0]

@@ -167,10 +167,21 @@ def test_claims_table_is_the_claims_code_on_the_saved_summaries(
     serial: tuple[Path, str, Path, Path],
 ) -> None:
     out = serial[0]
-    claims = evaluate_claims(_summaries(out), PLAN.eta_sweep, PLAN.T_sweep)
+    summaries = _summaries(out)
+    claims = evaluate_claims(summaries, PLAN.eta_sweep, PLAN.T_sweep)
+    continuous = evaluate_claims(
+        PLAN.continuous_summaries(summaries), PLAN.eta_sweep_continuous, PLAN.T_sweep_continuous
+    )
     rows = _table((out / "report.md").read_text(), "The paper's claims, as measured")
-    assert [(r["claim"], r["measured"], r["verdict"]) for r in rows] == [
-        (c.claim, c.measured, c.verdict) for c in claims
+    assert [
+        (r["claim"], r["measured (sampled, 20 kHz)"], r["verdict (sampled)"]) for r in rows
+    ] == [(c.claim, c.measured, c.verdict) for c in claims]
+    assert [(r["measured (continuous time)"], r["verdict (continuous)"]) for r in rows] == [
+        (c.measured, c.verdict) for c in continuous
+    ]
+    # the two columns come from different runs
+    assert [r["measured (sampled, 20 kHz)"] for r in rows] != [
+        r["measured (continuous time)"] for r in rows
     ]
 
 

@@ -18,6 +18,7 @@ from ..errors import SimulationDiverged
 from ..files import atomic_write_text, check_output_folder, json_text, staged_folder
 from ..scenario.core import Scenario, apply_overrides, load_scenario
 from ..scenario.resolve import arm_for
+from ..sim.engine import ENGINES
 from ..sim.loop import run_prepared
 from ..sim.metrics import scenario_divergence, summarize
 from ..sim.setup import check_memory, prepare
@@ -53,6 +54,12 @@ def add_run_options(parser: argparse.ArgumentParser, command: str) -> None:
     )
     parser.add_argument(
         "--plot", action="store_true", help="also write figures (path, per-axis error, torque)"
+    )
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="auto",
+        help="compiled (C++), python (the reference loop) or auto (compiled if installed)",
     )
 
 
@@ -145,7 +152,7 @@ def run_controllers(args: argparse.Namespace, names: Sequence[str], per_controll
         for name in names:
             target = stage / name if per_controller else stage
             try:
-                result = run_prepared(prepared[name], progress=_progress(name))
+                result = run_prepared(prepared[name], _progress(name), args.engine)
             except SimulationDiverged as exc:
                 if not per_controller:
                     raise

@@ -3,7 +3,9 @@ what a run records, the :class:`Run` it returns, and its metrics."""
 
 from __future__ import annotations
 
+from .continuous import METHOD, check_continuous, python_continuous, reference_point
 from .diagnosis import PAPER_CIRCLE_RADIUS, PAPER_PERIOD, divergence_hint
+from .engine import ENGINES, control_spec, native_arm, native_module, select
 from .loop import LoopResult, finish, run_loop, run_prepared, simulate
 from .metrics import (
     BAND,
@@ -31,6 +33,8 @@ from .setup import (
 
 __all__ = [
     "BAND",
+    "ENGINES",
+    "METHOD",
     "MIN_CONDITION",
     "PAPER_CIRCLE_RADIUS",
     "PAPER_PERIOD",
@@ -44,21 +48,28 @@ __all__ = [
     "Run",
     "RunSummary",
     "available_memory",
+    "check_continuous",
     "check_layout",
     "check_memory",
     "check_path",
+    "control_spec",
     "divergence_hint",
     "finish",
     "initial_state",
     "load_run",
     "make_reference",
     "memory_needed",
+    "native_arm",
+    "native_module",
     "one_lap",
     "prepare",
+    "python_continuous",
+    "reference_point",
     "rk4_step",
     "run_loop",
     "run_prepared",
     "scenario_divergence",
+    "select",
     "settling_time",
     "simulate",
     "summarize",

@@ -21,7 +21,16 @@ from .measure import (
     status,
     usable,
 )
-from .plan import ETA_VALUES, PAYLOAD, PERIOD_CONTROLLERS, PERIODS, T_VALUES, Plan, paper_plan
+from .plan import (
+    CONTINUOUS,
+    ETA_VALUES,
+    PAYLOAD,
+    PERIOD_CONTROLLERS,
+    PERIODS,
+    T_VALUES,
+    Plan,
+    paper_plan,
+)
 from .render import (
     BEGIN,
     END,
@@ -47,6 +56,7 @@ from .sweep import SWEEP_SPREAD, sweep_claim
 
 __all__ = [
     "BEGIN",
+    "CONTINUOUS",
     "DQ_LIMIT",
     "END",
     "ESTIMATE_TOL",

@@ -9,13 +9,16 @@ landing on the tip; and says how the studies use them. Nothing here runs.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
-from ..control.registry import REGISTRY
+from ..control.registry import COMPARED, REGISTRY
 from ..scenario.core import Scenario
 from .execute import RunSpec
 
 __all__ = [
+    "CONTINUOUS",
     "ETA_VALUES",
     "PAYLOAD",
     "PERIODS",
@@ -38,6 +41,8 @@ the tip at t = 4 s. Not in the paper's Section 4; reported beside it."""
 PERIOD_CONTROLLERS = ("fttpnn", "pid")
 """The controllers of the control-period study."""
 
+CONTINUOUS = ('timing.mode="continuous"',)
+"""The override that runs a plan member in the paper's continuous-time setting."""
 _LABELS = {name: info.label for name, info in REGISTRY.items()}
 """Every registered controller runs once on the paper's scenario, labelled as in the figures."""
 
@@ -59,6 +64,17 @@ class Plan:
     T_sweep: tuple[tuple[float, str], ...]
     period_cases: tuple[tuple[str, str, float, int, str], ...]
     payload_runs: tuple[tuple[str, str], ...] = ()
+    continuous: tuple[tuple[str, str], ...] = ()
+    eta_sweep_continuous: tuple[tuple[float, str], ...] = ()
+    T_sweep_continuous: tuple[tuple[float, str], ...] = ()
+
+    def continuous_summaries(self, summaries: Mapping[str, Any]) -> dict[str, Any]:
+        """The continuous-time runs' summaries under the names the claims read: ``fttpnn``,
+        ``pid``, ``robust`` and the sweeps' members."""
+        renamed = {claim: summaries.get(run) for claim, run in self.continuous}
+        for _, name in (*self.eta_sweep_continuous, *self.T_sweep_continuous):
+            renamed.setdefault(name, summaries.get(name))
+        return renamed
 
 
 def paper_plan(base: Scenario) -> Plan:
@@ -105,4 +121,27 @@ def paper_plan(base: Scenario) -> Plan:
         text = f"{label}, {mass:g} kg payload at t = {when:g} s"
         runs.append(RunSpec(f"{c}_payload", c, sets, text))
         payload.append((c, f"{c}_payload"))
-    return Plan(tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases), tuple(payload))
+    # The paper's continuous-time setting: the compared controllers and both sweeps again.
+    continuous = []
+    for c in COMPARED:
+        name = f"{c}_continuous"
+        runs.append(RunSpec(name, c, CONTINUOUS, f"{_LABELS[c]}, continuous time"))
+        continuous.append((c, name))
+    by_name = {spec.name: spec for spec in runs}
+    sweeps: list[list[tuple[float, str]]] = [[], []]
+    for target, sweep in zip(sweeps, (eta_sweep, T_sweep), strict=True):
+        for value, name in sweep:
+            if name == "fttpnn":
+                target.append((value, "fttpnn"))  # the continuous paper run, by its claims name
+                continue
+            cont = f"{name}_continuous"
+            if cont not in by_name:
+                spec = by_name[name]
+                by_name[cont] = RunSpec(cont, "fttpnn", (*spec.overrides, *CONTINUOUS),
+                                        f"{spec.label}, continuous time")  # fmt: skip
+                runs.append(by_name[cont])
+            target.append((value, cont))
+    return Plan(
+        tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases), tuple(payload),
+        tuple(continuous), tuple(sweeps[0]), tuple(sweeps[1]),
+    )  # fmt: skip

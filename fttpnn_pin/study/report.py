@@ -229,12 +229,26 @@ def _criterion(c: Comparison) -> str:
     return f"max|dq| < {c.limits[0]:g} rad, change < {100 * c.limits[1]:g} %"
 
 
-def claims_table(claims: Sequence[Claim]) -> Table:
-    """The claims table: claim, where in the paper, what was measured, verdict."""
-    rows = tuple((c.claim, c.where, c.measured, c.verdict) for c in claims)
+def claims_table(claims: Sequence[Claim], continuous: Sequence[Claim] | None = None) -> Table:
+    """The claims table: claim, where in the paper, what was measured, verdict — for the
+    sampled 20 kHz loop and, given ``continuous``, for the paper's continuous-time setting."""
+    rows: tuple[tuple[str, ...], ...]
+    if continuous is None:
+        rows = tuple((c.claim, c.where, c.measured, c.verdict) for c in claims)
+        head: tuple[str, ...] = ("claim", "paper", "measured", "verdict")
+    else:
+        rows = tuple(
+            (c.claim, c.where, c.measured, c.verdict, k.measured, k.verdict)
+            for c, k in zip(claims, continuous, strict=True)
+        )
+        head = (
+            "claim", "paper", "measured (sampled, 20 kHz)", "verdict (sampled)",
+            "measured (continuous time)", "verdict (continuous)",
+        )  # fmt: skip
     return Table(
         "The paper's claims, as measured",
-        ("claim", "paper", "measured", "verdict"),
+        head,
         rows,
-        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/study/claims.py.",
+        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/study/claims.py. "
+        "Continuous time: the same laws as one ODE (timing.mode = continuous, DOPRI5).",
     )

@@ -194,6 +194,9 @@ def _reproduce_into(
 
     compared = comparisons(plan, summaries, runs_dir)
     claims = evaluate_claims(summaries, plan.eta_sweep, plan.T_sweep)
+    continuous = evaluate_claims(
+        plan.continuous_summaries(summaries), plan.eta_sweep_continuous, plan.T_sweep_continuous
+    )
     needed = {*CONTROLLERS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs))}
     loaded = {n: load_run(runs_dir / n) for n in sorted(needed) if not summaries[n]["diverged"]}
     figures = _write_figures(plan, loaded, summaries, out, figures_dir)
@@ -204,7 +207,7 @@ def _reproduce_into(
     print(f"replay: {replay or ''} {note}", file=stream, flush=True)
 
     tables = [
-        report.claims_table(claims),
+        report.claims_table(claims, continuous),
         report.metrics_table([(s.name, s.label, summaries[s.name]) for s in plan.runs]),
         report.period_table(plan.period_cases, summaries),
         report.convergence_table(compared),
