@@ -50,7 +50,7 @@ def test_ur5_first_three_joints_pass_the_model_independent_checks(capfd):
     assert "q in [-pi, pi)^3 rad" in out
     assert "joints      shoulder_pan_joint, shoulder_lift_joint, elbow_joint" in out
     assert "H (54)" not in out and "p1" not in out  # no closed form, no P table
-    assert out.splitlines()[-1] == "result: PASS"
+    assert out.splitlines()[-1] == "result: PASS (exit 0)"
 
 
 def test_ur5_json_report(capfd):
@@ -73,7 +73,8 @@ def test_three_joints_are_not_the_papers_arm(capfd):
 def test_double_pendulum_with_its_own_params_names_its_gaps(capfd):
     code, out, _err = cli(capfd, *PENDULUM_ARM, "--params", "urdf", "--samples", "100", "--json")
     report = json.loads(out)
-    assert code == 1 and report["analytic"] is True
+    # usable with simulate (exit 3), not described by the paper's closed forms
+    assert code == 3 and report["analytic"] is True and report["consistent"] is True
     gaps = report["gaps"]
     for joint in ("joint1", "joint2"):
         assert f"joint '{joint}' has damping 0.05; (54)-(56) have none" in gaps
@@ -87,10 +88,10 @@ def test_double_pendulum_with_its_own_params_names_its_gaps(capfd):
 
 def test_double_pendulum_text_lists_the_gaps_as_failures(capfd):
     code, out, _err = cli(capfd, *PENDULUM_ARM, "--params", "urdf", "--samples", "50")
-    assert code == 1
+    assert code == 3
     gap_block = out.split("cannot express in this URDF (failures):")[1]
     assert "damping 0.05" in gap_block and "centre of mass" in gap_block
-    assert out.splitlines()[-1].startswith("result: FAIL")
+    assert out.splitlines()[-1] == "result: USABLE, not the paper's closed forms (exit 3)"
 
 
 @pytest.mark.parametrize(
@@ -120,7 +121,7 @@ def test_tip_offset_moves_the_compared_point(capfd, paper_variant):
     edit = ('<joint name="tip_joint"', '<origin xyz="1 0 0"', '<origin xyz="0.9 0 0"')
     path = str(paper_variant(edit))
     code, out, _err = cli(capfd, "--urdf", path, "--gravity=0,-9.8,0", "--samples", "50")
-    assert code == 1 and "l2                    1          0.9" in out
+    assert code == 3 and "l2                    1          0.9" in out
     code, out, _err = cli(capfd, "--urdf", path, "--gravity=0,-9.8,0", "--samples", "50",
                           "--tip-offset", "0.1,0,0")  # fmt: skip
     assert code == 0, out

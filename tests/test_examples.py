@@ -35,7 +35,7 @@ def test_every_example_is_tested() -> None:
 def test_check_my_urdf_passes_the_double_pendulum(tmp_path: Path) -> None:
     out = _run("check_my_urdf.py", "--samples", "50", cwd=tmp_path)
     assert "double_pendulum.urdf: 2 joints" in out
-    assert out.rstrip().endswith("result: PASS")
+    assert out.rstrip().endswith("result: PASS (exit 0)")
 
 
 def test_check_my_urdf_reports_a_three_joint_arm(tmp_path: Path, spatial_3r_urdf: Path) -> None:

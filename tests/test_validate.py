@@ -78,7 +78,9 @@ def test_same_seed_same_report_other_seed_other_states():
 def test_perturbed_urdf_is_not_the_papers_arm(capfd, paper_variant, edit):
     path = paper_variant(edit)
     code, report, _err = as_json(capfd, "--urdf", path, IN_PLANE, *FAST)
-    assert code == 1 and report["passed"] is False
+    # a perturbed arm is still a consistent model: usable with simulate, not the paper's arm
+    assert code == 3 and report["passed"] is False
+    assert report["consistent"] is True and report["described"] is False
     rows = rows_by_name(report)
     assert not rows["H (54)"]["passed"]
     if edit is LENGTH:
@@ -99,16 +101,16 @@ def test_perturbed_urdf_is_described_by_its_own_params(capfd, paper_variant, edi
 def test_damping_is_reported_although_every_sample_agrees(capfd, paper_variant):
     code, report, _err = as_json(capfd, "--urdf", paper_variant(DAMPING), IN_PLANE,
                                  "--params", "urdf", *FAST)  # fmt: skip
-    assert code == 1
+    assert code == 3
     assert all(row["passed"] for row in report["rows"])
     assert report["gaps"] == ["joint 'joint2' has damping 0.5; (54)-(56) have none"]
     code, out, _err = cli(capfd, "--urdf", paper_variant(DAMPING), IN_PLANE, *FAST)
-    assert code == 1 and "damping 0.5" in out and "FAIL" in out
+    assert code == 3 and "damping 0.5" in out and "USABLE" in out
 
 
 def test_gravity_override(capfd):
     code, report, _err = as_json(capfd, "--gravity", "0,0,-9.81", *FAST)
-    assert code == 1
+    assert code == 3
     failed = {name for name, row in rows_by_name(report).items() if not row["passed"]}
     assert "g (56)" in failed and "gx (52)" in failed
     assert not failed & {"H (54)", "C (55)", "J (57)", "Hx (51)"}
@@ -118,7 +120,40 @@ def test_gravity_override(capfd):
 
 def test_gravity_along_x1_is_a_gap(capfd):
     code, report, _err = as_json(capfd, "--gravity=-9.8,0,0", "--params", "urdf", *FAST)
-    assert code == 1 and any("along x1" in gap for gap in report["gaps"])
+    assert code == 3 and any("along x1" in gap for gap in report["gaps"])
+
+
+def test_two_verdicts_and_their_exit_codes(capfd, monkeypatch, spatial_3r_urdf):
+    code, out, _err = cli(capfd, *FAST)
+    assert code == 0 and out.splitlines()[-3:] == [
+        "Pinocchio model of the URDF    yes: consistent, usable with simulate",
+        "paper's closed forms describe  yes",
+        "result: PASS (exit 0)",
+    ]
+    # an arm the paper has no closed forms for: one verdict, and it holds
+    code, report, _err = as_json(capfd, "--urdf", spatial_3r_urdf, "--params", "urdf", *FAST)
+    assert (code, report["consistent"], report["described"]) == (0, True, None)
+    # a model whose Jdot disagrees with its own kinematics is not usable: exit 1
+    from fttpnn_pin.model.arm import Arm
+
+    kinematics = Arm.kinematics
+
+    def skewed(self, data, q, dq):
+        x, dx, J, Jdot = kinematics(self, data, q, dq)
+        return x, dx, J, 1.01 * Jdot
+
+    monkeypatch.setattr(Arm, "kinematics", skewed)
+    code, out, _err = cli(capfd, *FAST)
+    assert code == 1
+    assert "Pinocchio model of the URDF    NO (" in out
+    assert out.splitlines()[-1] == "result: FAIL, the model is not consistent (exit 1)"
+
+
+def test_exit_codes_are_in_the_help(capfd):
+    code, out, _err = cli(capfd, "--help")
+    assert code == 0
+    flat = " ".join(out.split())
+    assert "exit codes: 0 the Pinocchio model is consistent" in flat and "3 the Pinocchio" in flat
 
 
 def test_default_run_passes_the_paper_arm():
@@ -141,7 +176,8 @@ def test_format_report_marks_failures(paper_variant):
     text = format_report(validate_arm(arm, PAPER_PARAMS, samples=50))
     h_line = next(line for line in text.splitlines() if line.startswith("H (54)"))
     assert h_line.split()[-1] == "NO"
-    assert text.splitlines()[-1].startswith("result: FAIL")
+    assert text.splitlines()[-1] == "result: USABLE, not the paper's closed forms (exit 3)"
+    assert "paper's closed forms describe  NO (" in text
 
 
 @pytest.fixture

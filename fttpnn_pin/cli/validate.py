@@ -4,6 +4,11 @@
 the paper's form with the URDF's own P, l1, l2, g describe it?", or, for an arm of 3 joints,
 for which the paper has no closed form, "does its model have the properties the controller
 relies on?". The checks are :mod:`fttpnn_pin.validate`.
+
+Two verdicts, and the exit code says which held (:data:`fttpnn_pin.validate.EXIT_CODES`):
+0 the URDF's Pinocchio model is consistent and (where compared) the paper's closed forms
+describe it; 3 the model is consistent, usable with ``simulate``, but the closed forms do not
+describe the arm; 1 the model itself is not consistent; 2 bad input.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from ..model.params import derive_paper_params
 from ..scenario.parts import ArmConfig
 from ..scenario.resolve import load_arm_config
 from ..validate.report import format_report
-from ..validate.session import MAX_SAMPLES, validate_arm
+from ..validate.session import EXIT_CODES, MAX_SAMPLES, validate_arm
 from .options import add_arm_options, arm_config_from_args
 
 __all__ = ["configure_parser", "run"]
@@ -37,10 +42,13 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "validate")
         "checks only) (default paper)",
     )
     parser.add_argument("--json", action="store_true", help="print the report as JSON only")
+    parser.epilog = "exit codes: " + "; ".join(
+        f"{code} {text}" for code, text in {**EXIT_CODES, 2: "bad input"}.items()
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``validate``: 0 when everything passes, 1 on any mismatch."""
+    """Run ``validate``; returns 0, 1 or 3 (the module docstring)."""
     config = arm_config_from_args(ArmConfig(), args)
     if args.samples < 1:  # before loading: the cheaper error first
         raise ConfigError(f"--samples {args.samples} must be at least 1", key="samples")
@@ -64,4 +72,4 @@ def run(args: argparse.Namespace) -> int:
         params = derive_paper_params(arm) if arm.n == 2 else None
     report = validate_arm(arm, params, args.samples, args.seed, params_label=args.params)
     print(json.dumps(report.to_dict(), indent=2) if args.json else format_report(report))
-    return 0 if report.passed else 1
+    return report.exit_code

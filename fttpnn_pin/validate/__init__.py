@@ -14,7 +14,10 @@ from .properties import (
 )
 from .report import format_report
 from .session import (
+    ABOUT_CLOSED_FORMS,
+    ABOUT_MODEL,
     DQ_RANGE,
+    EXIT_CODES,
     MAX_COND,
     MAX_SAMPLES,
     Q_RANGE,
@@ -26,9 +29,12 @@ from .session import (
 from .tolerances import ATOL, FD_ATOL, FD_RTOL, RTOL, CheckRow, Worst, amax, finite_or_none
 
 __all__ = [
+    "ABOUT_CLOSED_FORMS",
+    "ABOUT_MODEL",
     "ATOL",
     "CLOSED_FORMS",
     "DQ_RANGE",
+    "EXIT_CODES",
     "FD_ATOL",
     "FD_JDOT_STEP",
     "FD_Q_STEP",

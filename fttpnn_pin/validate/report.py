@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import math
 
-from .session import DQ_RANGE, MAX_COND, TAU_RANGE, ValidationReport
+from .session import (
+    ABOUT_CLOSED_FORMS,
+    ABOUT_MODEL,
+    DQ_RANGE,
+    MAX_COND,
+    TAU_RANGE,
+    ValidationReport,
+)
 
 __all__ = ["format_report"]
 
@@ -53,13 +60,22 @@ def format_report(report: ValidationReport) -> str:
         "",
         f"{'quantity':<44} {'max abs err':>12} {'max rel err':>12}  {'tolerance':<18} pass",
     ]
-    for r in report.rows:
-        tol = f"{r.rtol:.0e} rel + {r.atol:.0e}" if r.rtol else "min eig > 0"
-        mark = "yes" if r.passed else "NO"
-        note = f"  {r.note}" if r.note else ""
-        lines.append(
-            f"{r.quantity:<44} {_fmt(r.max_abs):>12} {_fmt(r.max_rel):>12}  {tol:<18} {mark}{note}"
-        )
+    groups = (
+        (ABOUT_MODEL, "Pinocchio's own model (verdict 1: usable with simulate?)"),
+        (ABOUT_CLOSED_FORMS, "the paper's closed forms (verdict 2: do they describe the arm?)"),
+    )
+    for about, title in groups:
+        rows = [r for r in report.rows if r.about == about]
+        if rows:
+            lines.append(f"-- {title}")
+        for r in rows:
+            tol = f"{r.rtol:.0e} rel + {r.atol:.0e}" if r.rtol else "min eig > 0"
+            mark = "yes" if r.passed else "NO"
+            note = f"  {r.note}" if r.note else ""
+            lines.append(
+                f"{r.quantity:<44} {_fmt(r.max_abs):>12} {_fmt(r.max_rel):>12}  {tol:<18} "
+                f"{mark}{note}"
+            )
     lines.append("")
     if report.analytic:
         lines.append(f"{'parameter':<10} {'paper':>12} {'from URDF':>12} {'rel diff':>10}")
@@ -77,6 +93,37 @@ def format_report(report: ValidationReport) -> str:
             "  (J and Jdot against finite differences of Pinocchio's own kinematics, Properties",
             "  1-2 and (50) on Pinocchio's model; no P, l1, l2, g and no analytic-form gaps)",
         ]
-    failed = sum(not r.passed for r in report.rows) + len(report.gaps)
-    lines.append("result: PASS" if report.passed else f"result: FAIL ({failed} failed)")
+    lines += ["", *_verdicts(report)]
     return "\n".join(lines)
+
+
+def _failed(report: ValidationReport, about: str) -> int:
+    return sum(not r.passed for r in report.rows if r.about == about)
+
+
+def _verdicts(report: ValidationReport) -> list[str]:
+    """The two verdicts and the result line (with the exit code it gives)."""
+    bad = _failed(report, ABOUT_MODEL)
+    first = (
+        "yes: consistent, usable with simulate"
+        if report.consistent
+        else f"NO ({bad} checks failed): do not simulate with it"
+    )
+    lines = [f"Pinocchio model of the URDF    {first}"]
+    if report.described is None:
+        second = f"not compared ({_no_closed_form(len(report.joints))})"
+    elif report.described:
+        second = "yes"
+    else:
+        wrong = _failed(report, ABOUT_CLOSED_FORMS)
+        parts = [f"{wrong} checks failed"] if wrong else []
+        parts += [f"{len(report.gaps)} gaps"] if report.gaps else []
+        second = f"NO ({', '.join(parts)}); simulate does not need them"
+    lines.append(f"paper's closed forms describe  {second}")
+    if report.exit_code == 0:
+        lines.append("result: PASS (exit 0)")
+    elif report.exit_code == 3:
+        lines.append("result: USABLE, not the paper's closed forms (exit 3)")
+    else:
+        lines.append("result: FAIL, the model is not consistent (exit 1)")
+    return lines

@@ -10,14 +10,19 @@ At seeded random states, drawn uniformly as q in [-pi, pi)^n [rad], dq in [-3, 3
   comparisons cannot see joint damping, for instance;
 - always: Properties 1-2 and eq. (50) on Pinocchio's own motion (aba)
   (:mod:`fttpnn_pin.validate.properties`), for the paper's and Pinocchio's workspace model;
-- without closed forms (any arm, e.g. 3 joints, which the paper has none for): Pinocchio's
-  J and Jdot against finite differences of its own kinematics instead.
+- always: Pinocchio's J and Jdot against finite differences of its own kinematics.
+
+Two verdicts come out (:class:`ValidationReport`): whether the URDF's **Pinocchio model is
+consistent** (its kinematics and dynamics agree with themselves: the finite differences,
+Properties 1-2 and (50) on Pinocchio's model; what ``simulate`` needs), and whether the
+**paper's closed forms describe the arm** (every closed-form row, the properties of the
+analytic model, no gaps; not asked without closed forms).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -31,7 +36,10 @@ from .properties import KinematicsFiniteDifferences, WorkspaceModel, WorkspacePr
 from .tolerances import CheckRow, finite_or_none
 
 __all__ = [
+    "ABOUT_CLOSED_FORMS",
+    "ABOUT_MODEL",
     "DQ_RANGE",
+    "EXIT_CODES",
     "MAX_COND",
     "MAX_SAMPLES",
     "Q_RANGE",
@@ -50,6 +58,17 @@ TAU_RANGE = 50.0  # [N m]
 # Property 2 a factor cond(J)^5 in truncation, so the workspace checks skip states beyond.
 MAX_COND = 100.0
 _PARAM_NAMES = ("p1", "p2", "p3", "p4", "p5", "l1", "l2", "g")
+ABOUT_MODEL = "model"
+"""CheckRow.about of a check of Pinocchio's own model (verdict 1)."""
+ABOUT_CLOSED_FORMS = "closed forms"
+"""CheckRow.about of a check of the paper's closed forms (verdict 2)."""
+EXIT_CODES = {
+    0: "the Pinocchio model is consistent and, if compared, the closed forms describe the arm",
+    1: "the URDF's Pinocchio model is not consistent: simulate would integrate a wrong model",
+    3: "the Pinocchio model is consistent (usable with simulate), but the paper's closed "
+    "forms do not describe this arm",
+}
+"""``fttpnn-pin validate``'s exit codes (2: bad input, as for every command)."""
 
 
 @dataclass(frozen=True)
@@ -101,14 +120,37 @@ class ValidationReport:
     gaps: tuple[str, ...]
 
     @property
+    def consistent(self) -> bool:
+        """Verdict 1: every check of Pinocchio's own model passed (usable with simulate)."""
+        return all(r.passed for r in self.rows if r.about == ABOUT_MODEL)
+
+    @property
+    def described(self) -> bool | None:
+        """Verdict 2: the paper's closed forms describe the arm (every closed-form check
+        passed, no gaps); None when they were not compared."""
+        if not self.analytic:
+            return None
+        return all(r.passed for r in self.rows if r.about == ABOUT_CLOSED_FORMS) and not self.gaps
+
+    @property
     def passed(self) -> bool:
-        """All checks passed and the analytic form has no gaps for this arm."""
-        return all(r.passed for r in self.rows) and not self.gaps
+        """Both verdicts hold (the second where it was asked)."""
+        return self.consistent and self.described is not False
+
+    @property
+    def exit_code(self) -> int:
+        """0, 1 or 3 (:data:`EXIT_CODES`)."""
+        if not self.consistent:
+            return 1
+        return 0 if self.passed else 3
 
     def to_dict(self) -> dict:
         """Plain JSON-ready form (NaN written as None)."""
         out = asdict(self)
         out["passed"] = self.passed
+        out["consistent"] = self.consistent
+        out["described"] = self.described
+        out["exit_code"] = self.exit_code
         out["rows"] = [{k: finite_or_none(v) for k, v in asdict(r).items()} for r in self.rows]
         for row, src in zip(out["param_rows"], self.param_rows, strict=True):
             row["rel_diff"] = src.rel_diff
@@ -121,7 +163,7 @@ class _Run:
     def __init__(self, arm: Arm, params: PaperParams | None) -> None:
         self.arm, self.data = arm, arm.new_data()
         self.closed = None if params is None else ClosedFormChecks(arm, params)
-        self.fd = KinematicsFiniteDifferences(arm) if params is None else None
+        self.fd = KinematicsFiniteDifferences(arm)
         models: dict[str, WorkspaceModel] = {}
         if params is not None:
             models["analytic"] = lambda q, dq: analytic_workspace_dynamics(q, dq, params)
@@ -136,8 +178,7 @@ class _Run:
         regular = bool(np.linalg.cond(J) <= MAX_COND)
         if self.closed is not None:
             self.closed.state(q, dq, (x, J, Jdot, H, C, g), regular)
-        if self.fd is not None:
-            self.fd.state(q, dq, J, Jdot)
+        self.fd.state(q, dq, J, Jdot)
         if not regular:
             self.skipped += 1
             return
@@ -148,12 +189,20 @@ class _Run:
             self.closed.workspace(values["analytic"], values["Pinocchio"])
 
     def rows(self) -> tuple[CheckRow, ...]:
-        if self.closed is not None:
-            first = self.closed.rows()
-        else:
-            assert self.fd is not None, "without closed forms the finite differences run"
-            first = self.fd.rows()
-        return tuple(first + self.properties.rows())
+        closed = [] if self.closed is None else self.closed.rows()
+        # the properties come per workspace model: the analytic one's judge the closed forms
+        properties = [
+            replace(r, about=ABOUT_CLOSED_FORMS) if _of_analytic_model(r.quantity) else r
+            for r in self.properties.rows()
+        ]
+        return tuple(
+            [replace(r, about=ABOUT_CLOSED_FORMS) for r in closed] + self.fd.rows() + properties
+        )
+
+
+def _of_analytic_model(quantity: str) -> bool:
+    """Whether a property row checks the analytic workspace model (not Pinocchio's)."""
+    return quantity.endswith(", analytic") or ", analytic " in quantity
 
 
 def validate_arm(

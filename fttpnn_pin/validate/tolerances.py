@@ -52,6 +52,8 @@ class CheckRow:
         atol: absolute floor of the tolerance.
         passed: every state within rtol * scale + atol.
         note: extra facts (e.g. the smallest eigenvalue).
+        about: ``model`` (a check of Pinocchio's own model) or ``closed forms`` (of the
+            paper's), the verdict the row counts for.
     """
 
     quantity: str
@@ -61,6 +63,7 @@ class CheckRow:
     atol: float
     passed: bool
     note: str = ""
+    about: str = "model"
 
 
 class Worst:
