@@ -8,6 +8,7 @@ exponentially, like the paper's bounds (13).
 from __future__ import annotations
 
 import base64
+import json
 import re
 from pathlib import Path
 from typing import Any
@@ -123,9 +124,25 @@ def clip_track(commands: list[dict[str, Any]], path: str, track: str) -> np.ndar
     return np.array([k["value"] for k in keys], dtype=float)
 
 
-_COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
+_COMMAND = re.compile(
+    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)'
+    r'|fttpnnCommand\((\{.*\}), "([0-9a-f]{64})"\)\);$',
+    re.MULTILINE,
+)
+_MESHES = re.compile(r"^var fttpnnMeshes = (\{.*\});$", re.MULTILINE)
 
 
 def scene_commands(html: str) -> list[dict[str, Any]]:
-    """Decode the meshcat commands embedded in a static page (or a server's scene)."""
-    return [umsgpack.unpackb(base64.b64decode(m)) for m in _COMMAND.findall(html)]
+    """Decode the meshcat commands embedded in a static page (or a server's scene), in
+    order; a command whose mesh file the page shares (``share_meshes``) gets it back."""
+    found = _MESHES.search(html)
+    meshes = json.loads(found.group(1)) if found else {}
+    commands = []
+    for packed, command, key in _COMMAND.findall(html):
+        if packed:
+            commands.append(umsgpack.unpackb(base64.b64decode(packed)))
+            continue
+        decoded = json.loads(command)
+        decoded["object"]["object"].update(meshes[key])
+        commands.append(decoded)
+    return commands

@@ -114,6 +114,21 @@ def test_double_pendulum_page_draws_and_moves(tmp_path: Path) -> None:
 
 @browser
 @needs_chromium
+def test_a_page_with_shared_meshes_draws_every_link(tmp_path: Path) -> None:
+    """The ASR arm reuses one Collada file three times: embedded once, drawn three times."""
+    from fttpnn_pin.model import robot_data_dir
+
+    urdf = robot_data_dir() / "asr_twodof_description" / "urdf" / "TwoDofs.urdf"
+    page = tmp_path / "asr.html"
+    replay.write_html_replay(synthetic_run(duration=2.0, period=0.01, urdf=urdf), page)
+    assert "var fttpnnMeshes = " in page.read_text()
+    shot = render(page, tmp_path / "asr.png", 3000, net_log=tmp_path / "net.json")
+    assert page_requests(tmp_path / "net.json") == []
+    assert_drawn(foreground_mask(shot), min_fraction=0.02, what="the meshes")
+
+
+@browser
+@needs_chromium
 def test_live_page_shows_the_arm(tmp_path: Path) -> None:
     shots: list[np.ndarray] = []
 

@@ -3,6 +3,7 @@ and live or HTML playback."""
 
 from __future__ import annotations
 
+from .page import share_meshes
 from .plan import ReplayPlan, check_replay_size, load_run_arm, plan_replay
 from .play import LiveReplay, check_rates, play_live, write_html_replay
 from .scene import BACKGROUND_RGB, StaticWindow, build_scene, make_animation, show_frame
@@ -22,6 +23,7 @@ __all__ = [
     "make_animation",
     "plan_replay",
     "play_live",
+    "share_meshes",
     "show_frame",
     "start_server",
     "stop_server",

@@ -27,6 +27,7 @@ import zmq
 from ...errors import ConfigError, ViewerError
 from ...files import atomic_write, check_writable_folder
 from ...sim.results import Run
+from .page import share_meshes
 from .plan import plan_replay
 from .scene import StaticWindow, build_scene, make_animation, show_frame
 from .server import start_server, stop_server
@@ -93,7 +94,7 @@ def write_html_replay(run: Run, path: str | Path, fps: float = 30.0, speed: floa
     vis = meshcat.Visualizer(window=StaticWindow())
     viz = build_scene(vis, plan)
     vis.set_animation(make_animation(vis, viz, plan, fps), play=True, repetitions=1)
-    page = vis.static_html().encode("utf-8")
+    page = share_meshes(vis.static_html()).encode("utf-8")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(out, lambda fh: fh.write(page))
