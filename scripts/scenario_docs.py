@@ -39,7 +39,7 @@ def attributes(cls: type) -> dict[str, str]:
     return out
 
 
-def _value(v: object) -> str:
+def _value(v: object, key: str = "") -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
@@ -47,7 +47,7 @@ def _value(v: object) -> str:
     if isinstance(v, tuple):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if v is None:
-        return "(first/second axis)"
+        return "(first/second axis)" if key in {"u", "v"} else "(none)"
     return repr(v)
 
 
@@ -61,7 +61,7 @@ def generate() -> str:
         parts += ["| key | paper scenario | meaning |", "|---|---|---|"]
         docs = attributes(cls)
         for f in dataclasses.fields(cls):
-            value = _value(getattr(getattr(paper, section), f.name))
+            value = _value(getattr(getattr(paper, section), f.name), f.name)
             text = docs.get(f.name, "").replace("|", "\\|")
             parts.append(f"| `{f.name}` | `{value}` | {text} |")
     parts += ["", END]

@@ -135,6 +135,17 @@ CASES: list[tuple[str, Callable[[Path, Path], list[str]], str]] = [
      str(o)], "unknown scenario section 'actuators'"),
     ("unknown key", lambda t, o: ["simulate", *SHORT, "--set", "fttpnn.gain=1", "--out", str(o)],
      "unknown key 'fttpnn.gain'"),
+    # 8. the real arm
+    ("urdf limits that are not there", lambda t, o: ["simulate", "--urdf", _urdf(t,
+     'effort="100000"', 'effort="0"'), *SHORT, "--set", "actuator.torque_limit=urdf", "--out",
+     str(o)], "gives no effort limit for joint(s) joint1"),
+    ("noise per joint of another arm", lambda t, o: ["simulate", *SHORT, "--set",
+     "sensor.q_noise=[1e-4, 1e-4, 1e-4]", "--out", str(o)], "one number per joint (2)"),
+    ("noise in continuous time", lambda t, o: ["simulate", *SHORT, "--set",
+     "timing.mode=continuous", "--set", "sensor.dq_noise=0.01", "--out", str(o)],
+     "cannot model [sensor] noise"),
+    ("scale beyond reach", lambda t, o: ["scale", "--centre", "5,5", "--radius", "0.1"],
+     "is not reachable by planar_2r.urdf"),
 ]  # fmt: skip
 
 

@@ -118,3 +118,24 @@ def test_urdf_tip_frame_and_gravity_options(tmp_path, capsys) -> None:
     assert run.meta["gravity"] == [0.0, 0.0, -9.81] and run.meta["workspace_rows"] == [1, 2]
     assert main([*args[:-2], "--out", str(tmp_path / "bad"), "--gravity=0,1"]) == 2
     assert "arm.gravity" in capsys.readouterr().err
+
+
+def test_compare_with_a_torque_limit_adds_the_variant_and_a_saturation_column(
+    tmp_path,
+) -> None:
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-m", "fttpnn_pin", "compare", "--duration", "0.05", "--set",
+         "actuator.torque_limit=100", "--out", str(tmp_path / "out")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    head = next(line for line in lines if line.lstrip().startswith("controller"))
+    assert "saturated [%]" in head.split("  peak tau [N m]  ")[1]
+    rows = {line.split()[0]: line.split() for line in lines if line.startswith(" ")}
+    assert "fttpnn_aw" in rows and (tmp_path / "out" / "fttpnn_aw" / "run.npz").is_file()
+    column = [c.strip() for c in head.split("  ") if c.strip()].index("saturated [%]")
+    assert float(rows["fttpnn"][column]) > 0 and float(rows["ctc"][column]) == 0.0

@@ -191,6 +191,31 @@ def test_a_sampled_run_agrees_with_the_python_loop(name: str) -> None:
         assert worst <= (1e-11 if key.endswith("_hat") else 1e-12), (key, worst)
 
 
+FAULTS = {
+    "saturation": ["actuator.torque_limit=[50, 40]"],
+    "rate limit": ["actuator.rate_limit=[6000, 9000]"],
+    "sensor": ["sensor.q_noise=1e-4", "sensor.dq_noise=[1e-3, 2e-3]", "sensor.counts_per_rev=8192",
+               "sensor.delay=2"],
+    "disturbance": ["disturbance.kind='noise'", "disturbance.amplitude=[2, 1]",
+                    "disturbance.time=0.02"],
+    "plant": ["plant.mass_scale=[1.2, 0.9]", "plant.com_shift=[0.02, 0, 0, -0.05, 0.01, 0]"],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["fttpnn", "fttpnn_aw", "pid", "ctc"])
+@pytest.mark.parametrize("fault", list(FAULTS))
+def test_every_real_arm_model_agrees_with_the_python_loop(fault: str, name: str) -> None:
+    """0.1 s: a saturated FTTP-NN loop is chaotic (a 1e-16 difference grows to the run's
+    size within 0.2 s), so the engines are held to each other before that."""
+    scenario = apply_overrides(paper_scenario(), ["timing.duration=0.1", *FAULTS[fault]])
+    a, b = simulate(scenario, name, engine="python"), simulate(scenario, name, engine="compiled")
+    for key in ("q", "dq", "tau", "tau_cmd", "x", "e"):
+        scale = max(float(np.abs(a[key]).max()), 1e-300)
+        assert float(np.abs(a[key] - b[key]).max()) <= 1e-11 * scale, (key, fault)
+    if fault == "saturation":
+        assert np.any(a.arrays["tau_cmd"] != a.tau)
+
+
 def test_a_payload_lands_in_the_compiled_plant_too() -> None:
     scenario = apply_overrides(paper_scenario(), ["timing.duration=0.25", "payload.mass=0.5",
                                                   "payload.time=0.1"])  # fmt: skip

@@ -7,9 +7,9 @@ import pytest
 
 from fttpnn_pin import apply_overrides, paper_scenario, simulate
 from fttpnn_pin.errors import ConfigError
+from fttpnn_pin.scenario.path_check import check_path
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.scenario.trajectory import Circle
-from fttpnn_pin.sim.path_check import check_path
 
 
 def test_paper_path_is_fine() -> None:

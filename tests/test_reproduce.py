@@ -40,6 +40,9 @@ FIGURES = (
     "fig10_eta.png",
     "fig11_T.png",
     "fig12_payload.png",
+    "fig13_saturation.png",
+    "fig14_faults.png",
+    "fig15_arms.png",
 )
 PLAN = rep.paper_plan(paper_scenario())
 
@@ -93,7 +96,8 @@ def test_every_run_and_figure_is_written(serial: tuple[Path, str, Path, Path]) -
     for spec in PLAN.runs:
         summary = json.loads((out / "runs" / spec.name / "summary.json").read_text())
         assert summary["run"]["name"] == spec.name
-        assert (out / "runs" / spec.name / "run.npz").is_file() != bool(summary["diverged"])
+        kept = spec.keep and not summary["diverged"]
+        assert (out / "runs" / spec.name / "run.npz").is_file() == kept
     for name in FIGURES:
         path = out / name
         assert path.stat().st_size > 30_000, name
@@ -101,7 +105,32 @@ def test_every_run_and_figure_is_written(serial: tuple[Path, str, Path, Path]) -
         assert pixels.std() > 0.05, f"{name} is (nearly) one colour"
         assert (figs / name).read_bytes() == path.read_bytes()
     html = (out / "report.html").read_text()
-    assert html.count("<table>") == 4 and all(f'src="{n}"' in html for n in FIGURES)
+    assert html.count("<table>") == 5 and all(f'src="{n}"' in html for n in FIGURES)
+
+
+def test_robustness_table_holds_the_summaries_numbers(
+    serial: tuple[Path, str, Path, Path],
+) -> None:
+    out = serial[0]
+    rows = _table((out / "report.md").read_text(), "Robustness: the method on a real arm")
+    summaries = _summaries(out)
+    assert len(rows) == len(PLAN.robustness)
+    for case, row in zip(PLAN.robustness, rows, strict=True):
+        s = summaries[case.run]
+        assert (row["model"], row["controller"]) == (case.group, case.controller)
+        if s["diverged"]:
+            assert row["status"].startswith("diverged at t = ")
+            continue
+        assert float(row["saturated [%]"]) == pytest.approx(100 * s["saturated_fraction"], rel=1e-3)
+        assert float(row["peak tau_cmd [N m]"]) == pytest.approx(s["peak_torque_cmd"], rel=1e-3)
+        assert float(row["time outside funnel [s]"]) == pytest.approx(
+            s["time_outside_funnel"], rel=1e-3, abs=1e-12
+        )
+    limited = [c for c in PLAN.robustness if c.group == "saturation"]
+    for case in limited:
+        s = summaries[case.run]
+        if not s["diverged"]:
+            assert s["peak_torque"] <= case.value
 
 
 def test_replay_page_is_written_next_to_the_figures(serial: tuple[Path, str, Path, Path]) -> None:
@@ -211,7 +240,8 @@ def test_jobs_do_not_change_any_file(serial: tuple[Path, str, Path, Path], paral
     assert files == sorted(
         p.relative_to(parallel) for p in (parallel / "runs").rglob("*") if p.is_file()
     )
-    assert len(files) >= 2 * len(PLAN.runs) - 2
+    kept = sum(spec.keep for spec in PLAN.runs)
+    assert len(files) >= len(PLAN.runs) + kept - 2  # summaries, and the kept runs' arrays
     for rel in files:
         assert (out / rel).read_bytes() == (parallel / rel).read_bytes(), rel
     for name in FIGURES:

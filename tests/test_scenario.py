@@ -93,5 +93,5 @@ def test_shipped_scenarios_by_name() -> None:
     assert {"paper", "double_pendulum", "ur5_3dof"} <= set(shipped_scenarios())
     assert load_scenario("paper") == paper_scenario()
     assert load_scenario("ur5_3dof").trajectory.dim == 3
-    with pytest.raises(ConfigError, match="one of: double_pendulum"):
+    with pytest.raises(ConfigError, match="one of: asr_twodof, double_pendulum"):
         load_scenario("nonesuch")

@@ -64,8 +64,24 @@ def _wrong(hint: Any) -> st.SearchStrategy[Any]:
         return not_name_lists if typing.get_args(hint)[0] is str else not_number_lists
     if origin in (typing.Union, types.UnionType):
         inner = [h for h in typing.get_args(hint) if h is not type(None)]
-        return _wrong(inner[0]).filter(lambda v: v is not None)
+        if len(inner) == 1:
+            return _wrong(inner[0]).filter(lambda v: v is not None)
+        return _wrong_for_all(inner)
     return {float: not_numbers, int: not_integers, bool: not_booleans, str: not_strings}[hint]
+
+
+def _wrong_for_all(hints: list[Any]) -> st.SearchStrategy[Any]:
+    """Values no member of a union accepts (say, "urdf" | float | tuple[float, ...])."""
+    words = {w for h in hints if typing.get_origin(h) is typing.Literal for w in typing.get_args(h)}
+    wrong = [
+        st.booleans(),
+        st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+        st.sampled_from([math.nan, math.inf, -math.inf]),
+        st.lists(st.text(min_size=1, max_size=3), min_size=1, max_size=3),
+    ]
+    if not any(h is str for h in hints):
+        wrong.append(st.text(max_size=8).filter(lambda v: v not in words))
+    return st.one_of(wrong)
 
 
 def _with(section: str, key: str, value: Any) -> dict[str, Any]:

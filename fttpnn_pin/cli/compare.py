@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..control.registry import CONTROLLERS
-from .simulate import add_run_options, run_controllers
+from ..control.registry import PAPER_CONTROLLERS
+from .simulate import add_run_options, run_controllers, scenario_from_args
 
 __all__ = ["configure_parser", "run"]
 
@@ -20,5 +20,9 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "compare") 
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``compare``; returns the exit code."""
-    return run_controllers(args, CONTROLLERS, per_controller=True)
+    """Run ``compare``: the paper's controllers, and the saturation-aware FTTP-NN (ours) when
+    the scenario limits the torque; returns the exit code."""
+    names = list(PAPER_CONTROLLERS)
+    if scenario_from_args(args).actuator.torque_limit is not None:
+        names.append("fttpnn_aw")
+    return run_controllers(args, names, per_controller=True)

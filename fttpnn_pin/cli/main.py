@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "regenerate the paper's Figures 3-11 and claims report",
     ),
     "replay": ("fttpnn_pin.cli.replay", "replay a saved run in meshcat, live or as one HTML file"),
+    "scale": ("fttpnn_pin.cli.scale", "write a scenario for your arm: the paper's tuning scaled"),
 }
 
 

@@ -24,7 +24,15 @@ from ..sim.metrics import scenario_divergence, summarize
 from ..sim.setup import check_memory, prepare
 from .options import add_arm_options, arm_config_from_args
 
-__all__ = ["add_run_options", "configure_parser", "format_table", "run", "run_controllers"]
+__all__ = [
+    "add_run_options",
+    "configure_parser",
+    "format_table",
+    "limit_warnings",
+    "run",
+    "run_controllers",
+    "scenario_from_args",
+]
 
 _COLUMNS: tuple[tuple[str, str, str], ...] = (
     ("settling_time", "settle [s]", "{:.4g}"),
@@ -81,9 +89,49 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return apply_overrides(scenario, list(args.set)) if args.set else scenario
 
 
+_SATURATED = ("saturated_fraction", "saturated [%]", "{:.1f}")
+
+
+def limit_warnings(summaries: Sequence[Mapping[str, Any]]) -> list[str]:
+    """One line per run that went past the URDF's joint limits (the plant does not stop there).
+
+    The URDF's velocity and position limits are monitored, not enforced: a run that exceeds
+    them is one a real arm would not have followed (docs/robustness.md).
+    """
+    lines = []
+    for s in summaries:
+        if s.get("diverged"):
+            continue
+        parts = []
+        if s.get("velocity_limit_violations"):
+            parts.append(
+                f"joint speed at {s['velocity_limit_violations']} samples "
+                f"(worst {s['worst_velocity_ratio']:.3g} x the limit)"
+            )
+        if s.get("position_limit_violations"):
+            parts.append(
+                f"joint angle at {s['position_limit_violations']} samples "
+                f"(worst {s['worst_position_excess']:.3g} rad past it)"
+            )
+        if parts:
+            lines.append(
+                f"warning: {s['controller']} went past the URDF's joint limits: "
+                + ", ".join(parts)
+                + " (monitored, not enforced; docs/robustness.md)"
+            )
+    return lines
+
+
 def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
-    """A plain-text table of summaries, one row per controller (a diverged run says where)."""
-    head = ["controller", *(label for _, label, _ in _COLUMNS)]
+    """A plain-text table of summaries, one row per controller (a diverged run says where).
+
+    A ``saturated [%]`` column (the share of samples at which the actuator gave the plant
+    another torque than commanded) appears when some run saturated.
+    """
+    columns = _COLUMNS
+    if any(s.get("saturated_fraction") for s in summaries):
+        columns = (*_COLUMNS[:5], _SATURATED, *_COLUMNS[5:])
+    head = ["controller", *(label for _, label, _ in columns)]
     rows: list[list[str]] = []
     notes: dict[int, str] = {}
     for s in summaries:
@@ -91,10 +139,12 @@ def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
         if s.get("diverged"):
             d = s["diverged"]
             notes[len(rows)] = f"diverged at t = {d['time']:.4g} s ({d['reason']})"
-            cells += [""] * len(_COLUMNS)
+            cells += [""] * len(columns)
         else:
-            for key, _, fmt in _COLUMNS:
+            for key, _, fmt in columns:
                 v = s.get(key)
+                if key == "saturated_fraction" and v is not None:
+                    v = 100 * v
                 cells.append(
                     "never"
                     if v is None and key == "settling_time"
@@ -176,6 +226,8 @@ def run_controllers(args: argparse.Namespace, names: Sequence[str], per_controll
 
             figures = write_figures(runs, stage)
     print(format_table(summaries))
+    for line in limit_warnings(summaries):
+        print(line, file=sys.stderr)
     if args.plot and runs:
         for path in figures:
             print(f"figure: {out / path.relative_to(stage)}")

@@ -72,12 +72,26 @@ class FttpnnController:
         gains: law, adaptation and network parameters (defaults: the paper's).
         funnel: performance funnel (12)-(13) whose transformed error drives the loop (the
             run's own :class:`Funnel`, or its parameters).
+        freeze_limit: ours, not the paper's (registry name ``fttpnn_aw``): the actuator's
+            torque limits [N m] per joint; while the commanded torque exceeds them on any
+            joint, the adaptive laws (42)-(44) stop (conditional integration, the classic
+            anti-windup of integrators applied to the weights): the networks do not learn
+            from an error the saturated actuator could not have removed. None: the paper's.
     """
 
     name = "fttpnn"
 
-    def __init__(self, gains: FttpnnGains, funnel: Funnel | FunnelParams) -> None:
+    def __init__(
+        self,
+        gains: FttpnnGains,
+        funnel: Funnel | FunnelParams,
+        freeze_limit: np.ndarray | None = None,
+    ) -> None:
         self.gains = gains
+        limit = None if freeze_limit is None else np.asarray(freeze_limit, dtype=float)
+        self.freeze_limit = limit if limit is not None and np.any(np.isfinite(limit)) else None
+        if self.freeze_limit is not None:
+            self.name = "fttpnn_aw"
         self.funnel = funnel if isinstance(funnel, Funnel) else Funnel(funnel)
         self.centres = node_centres(gains.nodes, gains.centre_min, gains.centre_max)
         self._ref: Reference | None = None
@@ -150,11 +164,17 @@ class FttpnnController:
         t = self._terms_at(k, q, dq, x, dx)
         self._eps, self._hx, self._cx, self._gx = t.eps, t.hx, t.cx, t.gx
         g = self.gains
-        adapt(
-            self.theta, self.n_w, self.m_w, t.s_phi, t.s_big, t.r, t.dxr, t.ddxr,
-            g.A, g.B, g.C, ref.control_period, g.leakage,
-        )  # fmt: skip
-        return J.T @ t.tau_x
+        tau = J.T @ t.tau_x
+        if not self.saturated(tau):
+            adapt(
+                self.theta, self.n_w, self.m_w, t.s_phi, t.s_big, t.r, t.dxr, t.ddxr,
+                g.A, g.B, g.C, ref.control_period, g.leakage,
+            )  # fmt: skip
+        return tau
+
+    def saturated(self, tau: np.ndarray) -> bool:
+        """Whether the adaptation freezes for this commanded torque (``fttpnn_aw`` only)."""
+        return self.freeze_limit is not None and bool(np.any(np.abs(tau) > self.freeze_limit))
 
     def rates(
         self, terms: FttpnnTerms, weights: tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -196,7 +216,10 @@ class FttpnnController:
             point.xd, point.dxd, point.ddxd, point.beta, point.beta_dot, q, dq, x, dx, weights
         )
         self._eps, self._hx, self._cx, self._gx = t.eps, t.hx, t.cx, t.gx
-        return J.T @ t.tau_x, np.concatenate([w.ravel() for w in self.rates(t, weights)])
+        tau = J.T @ t.tau_x
+        if self.saturated(tau):  # frozen: only the optional leakage acts
+            return tau, -self.gains.leakage * state
+        return tau, np.concatenate([w.ravel() for w in self.rates(t, weights)])
 
     def estimates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """H_x^, C_x^, g_x^ used by the latest torque."""

@@ -11,6 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..errors import ConfigError
 from ..model.arm import Arm
 from .base import Controller
@@ -21,13 +23,14 @@ from .funnel import Funnel
 __all__ = [
     "COMPARED",
     "CONTROLLERS",
+    "PAPER_CONTROLLERS",
     "REGISTRY",
     "ControllerInfo",
     "build_controller",
     "controller_info",
 ]
 
-Factory = Callable[[Any, Funnel, Arm], Controller]
+Factory = Callable[[Any, Funnel, Arm, np.ndarray], Controller]
 
 
 @dataclass(frozen=True)
@@ -41,7 +44,11 @@ class ControllerInfo:
         colour: its colour in every figure.
         compared: one of the controllers the paper's Section 4 compares (CTC is not: it is
             a reference that uses the plant's true model).
-        make: builds it from its gains section, the scenario's funnel and the arm.
+        make: builds it from its gains section, the scenario's funnel, the arm and the
+            actuator's torque limits [N m] (inf: none; only a saturation-aware law reads them:
+            a designer knows the motors' ratings).
+        section: the scenario section holding its gains.
+        estimates: whether it has networks whose estimates a run logs.
     """
 
     name: str
@@ -50,6 +57,8 @@ class ControllerInfo:
     colour: str
     compared: bool
     make: Factory
+    section: str
+    estimates: bool = False
 
 
 REGISTRY: dict[str, ControllerInfo] = {
@@ -61,10 +70,18 @@ REGISTRY: dict[str, ControllerInfo] = {
             "FTTP-NN",
             "#1f77b4",
             True,
-            lambda gains, funnel, arm: FttpnnController(gains, funnel),
+            lambda gains, funnel, arm, limits: FttpnnController(gains, funnel),
+            "fttpnn",
+            estimates=True,
         ),
         ControllerInfo(
-            "pid", PidController, "PID", "#ff7f0e", True, lambda g, f, a: PidController(g)
+            "pid",
+            PidController,
+            "PID",
+            "#ff7f0e",
+            True,
+            lambda gains, funnel, arm, limits: PidController(gains),
+            "pid",
         ),
         ControllerInfo(
             "robust",
@@ -72,7 +89,8 @@ REGISTRY: dict[str, ControllerInfo] = {
             "robust",
             "#2ca02c",
             True,
-            lambda gains, funnel, arm: RobustController(gains),
+            lambda gains, funnel, arm, limits: RobustController(gains),
+            "robust",
         ),
         ControllerInfo(
             "ctc",
@@ -80,7 +98,18 @@ REGISTRY: dict[str, ControllerInfo] = {
             "CTC (true model, reference)",
             "#7f7f7f",
             False,
-            lambda gains, funnel, arm: ComputedTorqueController(gains, arm),
+            lambda gains, funnel, arm, limits: ComputedTorqueController(gains, arm),
+            "ctc",
+        ),
+        ControllerInfo(
+            "fttpnn_aw",
+            FttpnnController,
+            "FTTP-NN + adaptation freeze (ours)",
+            "#9467bd",
+            False,
+            lambda gains, funnel, arm, limits: FttpnnController(gains, funnel, limits),
+            "fttpnn",
+            estimates=True,
         ),
     )
 }
@@ -89,6 +118,9 @@ CONTROLLERS: tuple[str, ...] = tuple(REGISTRY)
 """Names accepted by ``simulate --controller``, in the order ``compare`` runs them."""
 
 COMPARED: tuple[str, ...] = tuple(name for name, info in REGISTRY.items() if info.compared)
+PAPER_CONTROLLERS: tuple[str, ...] = ("fttpnn", "pid", "robust", "ctc")
+"""The paper's controller, its two comparisons and the computed-torque reference (what
+``compare`` runs by default; ``fttpnn_aw`` is ours and runs when asked for)."""
 """The controllers the paper compares (FTTP-NN, PID, robust)."""
 
 
@@ -107,6 +139,10 @@ def controller_info(name: str) -> ControllerInfo:
         ) from None
 
 
-def build_controller(name: str, gains: Any, funnel: Funnel, arm: Arm) -> Controller:
-    """The controller called ``name`` with its gains section, the run's funnel and arm."""
-    return controller_info(name).make(gains, funnel, arm)
+def build_controller(
+    name: str, gains: Any, funnel: Funnel, arm: Arm, torque_limit: np.ndarray | None = None
+) -> Controller:
+    """The controller called ``name`` with its gains section, the run's funnel and arm, and
+    the actuator's torque limits [N m] (None or inf: unlimited)."""
+    limits = np.full(arm.n, np.inf) if torque_limit is None else np.asarray(torque_limit)
+    return controller_info(name).make(gains, funnel, arm, limits)

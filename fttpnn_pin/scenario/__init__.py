@@ -14,30 +14,45 @@ from .core import (
     scenario_to_dict,
     shipped_scenarios,
 )
+from .faults import Actuator, Disturbance, PlantError, Sensor, per_joint
+from .fit import Fit, fit_scenario
 from .parts import ArmConfig, Evaluation, Guard, InitialState, Payload, Timing
+from .path_check import MIN_CONDITION, check_path
 from .resolve import arm_for, arm_from_meta, load_arm_config
 from .scaling import scale_scenario, workspace_inertia_scale
+from .toml_text import scenario_to_toml, toml_value
 from .trajectory import Circle
 
 __all__ = [
+    "MIN_CONDITION",
     "SECTIONS",
+    "Actuator",
     "ArmConfig",
     "Circle",
+    "Disturbance",
     "Evaluation",
+    "Fit",
     "Guard",
     "InitialState",
     "Payload",
+    "PlantError",
     "Scenario",
+    "Sensor",
     "Timing",
     "apply_overrides",
     "arm_for",
     "arm_from_meta",
+    "check_path",
+    "fit_scenario",
     "load_arm_config",
     "load_scenario",
     "paper_scenario",
+    "per_joint",
     "scale_scenario",
     "scenario_from_dict",
     "scenario_to_dict",
+    "scenario_to_toml",
     "shipped_scenarios",
+    "toml_value",
     "workspace_inertia_scale",
 ]

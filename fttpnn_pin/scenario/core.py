@@ -18,6 +18,7 @@ from ..control.funnel import FunnelParams
 from ..control.gains import CtcGains, FttpnnGains, PidGains, RobustGains
 from ..errors import ConfigError
 from ..values import describe, normalise
+from .faults import Actuator, Disturbance, PlantError, Sensor
 from .parts import ArmConfig, Evaluation, Guard, InitialState, Payload, Timing
 from .trajectory import Circle
 
@@ -43,6 +44,7 @@ class Scenario:
     """Everything a run needs besides the choice of controller."""
 
     name: str = "paper"
+    seed: int = 0
     arm: ArmConfig = field(default_factory=ArmConfig)
     trajectory: Circle = field(default_factory=Circle)
     initial: InitialState = field(default_factory=InitialState)
@@ -55,8 +57,16 @@ class Scenario:
     guard: Guard = field(default_factory=Guard)
     evaluation: Evaluation = field(default_factory=Evaluation)
     payload: Payload = field(default_factory=Payload)
+    actuator: Actuator = field(default_factory=Actuator)
+    sensor: Sensor = field(default_factory=Sensor)
+    disturbance: Disturbance = field(default_factory=Disturbance)
+    plant: PlantError = field(default_factory=PlantError)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "name", normalise(str, self.name, "name"))
+        object.__setattr__(self, "seed", normalise(int, self.seed, "seed"))
+        if self.seed < 0:
+            raise ConfigError(f"seed = {self.seed}: expected an integer >= 0", key="seed")
         if len(self.initial.x0) != self.trajectory.dim:
             raise ConfigError(
                 f"initial.x0 has {len(self.initial.x0)} components but the trajectory has "
@@ -78,6 +88,10 @@ SECTIONS: dict[str, type] = {
     "guard": Guard,
     "evaluation": Evaluation,
     "payload": Payload,
+    "actuator": Actuator,
+    "sensor": Sensor,
+    "disturbance": Disturbance,
+    "plant": PlantError,
 }
 """Scenario section name -> the frozen dataclass it is read into (its keys are its fields)."""
 
@@ -86,12 +100,12 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     """Build a :class:`Scenario` from a TOML-shaped dict; unknown keys are errors."""
     kwargs: dict[str, Any] = {}
     for section, value in data.items():
-        if section == "name":
-            kwargs["name"] = normalise(str, value, "name")
+        if section in ("name", "seed"):
+            kwargs[section] = value  # checked by Scenario itself
             continue
         if section not in SECTIONS:
             raise ConfigError(
-                f"unknown scenario section '{section}'; known: name, {', '.join(SECTIONS)}",
+                f"unknown scenario section '{section}'; known: name, seed, {', '.join(SECTIONS)}",
                 key=section,
             )
         if not isinstance(value, dict):
@@ -177,7 +191,8 @@ def paper_scenario() -> Scenario:
 
 
 def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
-    """Apply ``section.key=value`` overrides (value in TOML syntax, e.g. ``fttpnn.K=40``).
+    """Apply ``section.key=value`` overrides (value in TOML syntax, e.g. ``fttpnn.K=40``);
+    the top-level keys ``name`` and ``seed`` take no section (``seed=3``).
 
     Raises:
         ConfigError: malformed override, unknown key, or invalid value.
@@ -186,13 +201,18 @@ def apply_overrides(scenario: Scenario, overrides: list[str]) -> Scenario:
     for item in overrides:
         key, sep, raw = item.partition("=")
         section, dot, name = key.strip().partition(".")
-        if not sep or not dot or not name:
+        top = not dot and section in ("name", "seed")
+        if not sep or not (top or (dot and name)):
             raise ConfigError(
-                f"override '{item}' must look like section.key=value, e.g. fttpnn.K=40"
+                f"override '{item}' must look like section.key=value, e.g. fttpnn.K=40 "
+                "(or seed=N, name=TEXT)"
             )
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw.strip()  # a bare string such as a path
-        data.setdefault(section, {})[name] = value
+        if top:
+            data[section] = value
+        else:
+            data.setdefault(section, {})[name] = value
     return scenario_from_dict(data)

@@ -50,11 +50,15 @@ class InitialState:
         dx0: initial tip velocity [m/s].
         q_guess: joint angles [rad] where inverse kinematics starts; it picks the elbow
             branch (the paper's arm: phi2 > 0 from (0, 1)).
+        on_path: start on the reference instead, x(0) = x_d(0) and dx(0) = dx_d(0) (x0 and
+            dx0 are then ignored): no initial error, and no initial torque spike
+            (docs/robustness.md, "Where to start").
     """
 
     x0: tuple[float, ...] = (1.0, 1.0)
     dx0: tuple[float, ...] = (0.0, 0.0)
     q_guess: tuple[float, ...] = (0.0, 1.0)
+    on_path: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self, "initial")

@@ -13,9 +13,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..model.arm import Arm
-from ..scenario.trajectory import Circle
+from .trajectory import Circle
 
-__all__ = ["MIN_CONDITION", "check_path"]
+__all__ = ["MIN_CONDITION", "check_path", "joint_path"]
 
 MIN_CONDITION = 0.05
 """Smallest accepted sigma_min(J) / sigma_max(J) along the reference (1 / condition number)."""
@@ -28,6 +28,7 @@ def check_path(
     duration: float,
     samples: int = 400,
     min_condition: float = MIN_CONDITION,
+    path: list[np.ndarray] | None = None,
 ) -> float:
     """Follow the reference and return the worst sigma_min/sigma_max of J along it.
 
@@ -38,6 +39,7 @@ def check_path(
         duration: how long the run follows the reference [s].
         samples: reference samples checked.
         min_condition: smallest accepted sigma_min/sigma_max.
+        path: if given, the joint angles at each sample [rad] are appended to it.
 
     Raises:
         ConfigError: the reference leaves the reachable workspace, or passes near a
@@ -64,6 +66,8 @@ def check_path(
                 "shrink or move the trajectory",
                 key="trajectory",
             )
+        if path is not None:
+            path.append(q.copy())
         sv = np.linalg.svd(J, compute_uv=False)
         ratio = sv[-1] / sv[0]
         worst = min(worst, ratio)
@@ -75,3 +79,18 @@ def check_path(
                 key="trajectory",
             )
     return float(worst)
+
+
+def joint_path(
+    arm: Arm, trajectory: Circle, q0: np.ndarray, duration: float, samples: int = 400
+) -> tuple[np.ndarray, np.ndarray]:
+    """The joint angles [rad], (samples, n), and speeds [rad/s] that follow the reference.
+
+    Raises:
+        ConfigError: as :func:`check_path`.
+    """
+    path: list[np.ndarray] = []
+    check_path(arm, trajectory, q0, duration, samples, path=path)
+    q = np.array(path)
+    dt = duration / (samples - 1)
+    return q, np.gradient(q, dt, axis=0)

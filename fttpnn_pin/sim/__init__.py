@@ -3,7 +3,7 @@ what a run records, the :class:`Run` it returns, and its metrics."""
 
 from __future__ import annotations
 
-from .continuous import METHOD, check_continuous, python_continuous, reference_point
+from .continuous import METHOD, python_continuous, reference_point
 from .diagnosis import PAPER_CIRCLE_RADIUS, PAPER_PERIOD, divergence_hint
 from .engine import ENGINES, control_spec, native_arm, native_module, select
 from .loop import LoopResult, finish, run_loop, run_prepared, simulate
@@ -12,12 +12,13 @@ from .metrics import (
     Divergence,
     EstimateErrors,
     RunSummary,
+    limit_metrics,
     scenario_divergence,
     settling_time,
     summarize,
 )
-from .path_check import MIN_CONDITION, check_path
 from .plant import Plant, rk4_step, with_tip_mass
+from .real_arm import JointLimits, RealArm, joint_limits, plant_model, realise
 from .recorder import Recorder
 from .results import REQUIRED_ARRAYS, Run, check_layout, load_run
 from .setup import (
@@ -35,35 +36,38 @@ __all__ = [
     "BAND",
     "ENGINES",
     "METHOD",
-    "MIN_CONDITION",
     "PAPER_CIRCLE_RADIUS",
     "PAPER_PERIOD",
     "REQUIRED_ARRAYS",
     "Divergence",
     "EstimateErrors",
+    "JointLimits",
     "LoopResult",
     "Plant",
     "Prepared",
+    "RealArm",
     "Recorder",
     "Run",
     "RunSummary",
     "available_memory",
-    "check_continuous",
     "check_layout",
     "check_memory",
-    "check_path",
     "control_spec",
     "divergence_hint",
     "finish",
     "initial_state",
+    "joint_limits",
+    "limit_metrics",
     "load_run",
     "make_reference",
     "memory_needed",
     "native_arm",
     "native_module",
     "one_lap",
+    "plant_model",
     "prepare",
     "python_continuous",
+    "realise",
     "reference_point",
     "rk4_step",
     "run_loop",

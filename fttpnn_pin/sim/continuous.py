@@ -16,6 +16,7 @@ run); the meta says the method, the tolerances and the steps taken, rejected and
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import Any
@@ -26,6 +27,7 @@ from scipy.integrate import solve_ivp
 
 from ..control.base import RefPoint
 from ..control.funnel import Funnel
+from ..control.registry import controller_info
 from ..errors import ConfigError, SimulationDiverged
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario
@@ -33,15 +35,10 @@ from .plant import with_tip_mass
 from .recorder import Recorder
 from .setup import Prepared
 
-__all__ = ["METHOD", "check_continuous", "python_continuous", "reference_point"]
+__all__ = ["METHOD", "python_continuous", "reference_point"]
 
 METHOD = "DOPRI5: Dormand-Prince 5(4), scipy RK45's error norm, step control and dense output"
 ProgressFn = Callable[[float], None]
-
-
-def check_continuous(scenario: Scenario) -> None:
-    """Refuse, before a continuous run, what only a sampled controller can have."""
-    del scenario  # the sampled-only models of the real-arm issue add their checks here
 
 
 def reference_point(scenario: Scenario, funnel: Funnel, t: float) -> RefPoint:
@@ -69,15 +66,18 @@ def python_continuous(
     """
     scenario, arm, ctrl = run.scenario, run.arm, run.controller
     timing, guard = scenario.timing, scenario.guard
-    check_continuous(scenario)
     n, steps = arm.n, timing.steps
     grid = np.arange(steps + 1) * timing.control_period
     model_every = max(1, round(timing.model_log_period / timing.control_period))
-    log = Recorder(steps + 1, n, arm.m, model_every, estimates=run.controller_name == "fttpnn")
+    log = Recorder(
+        steps + 1, n, arm.m, model_every, estimates=controller_info(run.controller_name).estimates
+    )
     kin, data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
     damping = np.array(arm.model.damping, dtype=float)
     mass, landing = _payload(scenario)
-    heavier = with_tip_mass(arm, mass) if mass > 0 else None
+    plant_arm = dataclasses.replace(arm, model=run.real.plant)
+    heavier = with_tip_mass(plant_arm, mass) if mass > 0 else None
+    limit = run.real.torque_limit
     evaluations = 0
 
     def kinematics(y: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -91,13 +91,13 @@ def python_continuous(
             q, dq, x, dx, J, Jdot = kinematics(y)
             point = reference_point(scenario, run.funnel, t)
             tau, dstate = ctrl.continuous(point, q, dq, x, dx, J, Jdot, y[2 * n :])
-            ddq = pin.aba(model, data, q, dq, tau - damping * dq)
+            ddq = pin.aba(model, data, q, dq, np.clip(tau, -limit, limit) - damping * dq)
             return np.concatenate([dq, ddq, dstate])
 
         return rhs
 
     y = np.concatenate([run.q0, run.dq0, np.zeros(ctrl.state_size())])
-    segments = [(0.0, min(landing, grid[-1]), arm.model)]
+    segments = [(0.0, min(landing, grid[-1]), plant_arm.model)]
     if heavier is not None and landing < grid[-1]:
         segments.append((landing, grid[-1], heavier.model))
     accepted = rejected = 0
@@ -115,11 +115,12 @@ def python_continuous(
         for j, t in enumerate(sol.t):
             yk = sol.y[:, j]
             q, dq, x, dx, J, Jdot = kinematics(yk)
-            tau, _ = ctrl.continuous(
+            tau_cmd, _ = ctrl.continuous(
                 reference_point(scenario, run.funnel, float(t)), q, dq, x, dx, J, Jdot, yk[2 * n :]
             )
+            tau = np.clip(tau_cmd, -limit, limit)
             peak = float(np.abs(tau).max())
-            if not peak <= guard.max_torque:
+            if not (peak <= guard.max_torque and np.all(np.isfinite(tau_cmd))):
                 raise SimulationDiverged(
                     float(t), k, f"|tau| = {peak:.3g} N m exceeds guard.max_torque = "
                     f"{guard.max_torque:.3g}",
@@ -130,10 +131,10 @@ def python_continuous(
                     float(t), k, f"|dq| = {speed:.3g} rad/s exceeds guard.max_joint_speed = "
                     f"{guard.max_joint_speed:.3g}",
                 )  # fmt: skip
-            log.record(k, q, dq, tau, x, dx, ctrl)
+            log.record(k, q, dq, tau, x, dx, ctrl, tau_cmd)
             if k % model_every == 0:
-                plant_arm = heavier if heavier is not None and t >= landing else arm
-                truth = pinocchio_workspace_dynamics(plant_arm, truth_data, q, dq)
+                truth_arm = heavier if heavier is not None and t >= landing else plant_arm
+                truth = pinocchio_workspace_dynamics(truth_arm, truth_data, q, dq)
                 log.record_model(k, truth, ctrl.estimates())
             k += 1
             if progress is not None and k % max(1, steps // 100) == 0:

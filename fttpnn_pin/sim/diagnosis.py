@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from ..control.registry import controller_info
 from ..model.arm import load_arm
 from ..scenario.core import paper_scenario
 from ..scenario.scaling import workspace_inertia_scale
@@ -42,19 +43,20 @@ def divergence_hint(run: Prepared) -> str:
     """One clause saying what was tried and what to change."""
     scenario, name = run.scenario, run.controller_name
     ts = scenario.timing.control_period
-    gains = getattr(scenario, name)
-    shown = ", ".join(f"{g} = {getattr(gains, g):g}" for g in _GAIN_NAMES.get(name, ()))
+    section = controller_info(name).section
+    gains = getattr(scenario, section)
+    shown = ", ".join(f"{g} = {getattr(gains, g):g}" for g in _GAIN_NAMES.get(section, ()))
     tried = f"tried T_s = {ts * 1e3:g} ms and {name} gains {shown}"
     try:
         s, mu = _scale(run)
     except (ArithmeticError, ValueError, np.linalg.LinAlgError):
         s, mu = math.nan, math.nan
-    default_k = {"fttpnn": 30.0, "robust": 30.0, "pid": 450.0}.get(name)
+    default_k = {"fttpnn": 30.0, "robust": 30.0, "pid": 450.0}.get(section)
     unscaled = (
         default_k is not None
         and math.isfinite(mu)
         and (abs(math.log(mu)) > math.log(2) or abs(math.log(s)) > math.log(2))
-        and abs(math.log(getattr(gains, _GAIN_NAMES[name][0]) / (default_k * mu))) > math.log(2)
+        and abs(math.log(getattr(gains, _GAIN_NAMES[section][0]) / (default_k * mu))) > math.log(2)
     )
     if unscaled:
         return (
@@ -62,7 +64,7 @@ def divergence_hint(run: Prepared) -> str:
             "scale the paper's gains to the arm first (fttpnn_pin.scenario.scale_scenario, "
             "docs/your-arm.md); a shorter period alone rarely fixes gains this far off"
         )
-    if name == "fttpnn" and ts > PAPER_PERIOD:
+    if section == "fttpnn" and ts > PAPER_PERIOD:
         return (
             f"{tried}: FTTP-NN's loop is stiff and needs timing.control_period <= "
             f"{PAPER_PERIOD:g} s on the paper's arm (docs/controller.md); shorten it"

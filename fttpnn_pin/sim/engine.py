@@ -122,12 +122,21 @@ def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> 
     return module.Arm(spec)
 
 
-def control_spec(module: ModuleType, name: str, scenario: Scenario, arm: Arm) -> Any:
-    """The engine's parameters of controller ``name``, from the scenario's sections."""
+def control_spec(
+    module: ModuleType,
+    name: str,
+    scenario: Scenario,
+    arm: Arm,
+    torque_limit: np.ndarray | None = None,
+) -> Any:
+    """The engine's parameters of controller ``name``, from the scenario's sections (and, for
+    the saturation-aware ``fttpnn_aw``, the actuator's torque limits [N m])."""
     info = controller_info(name)
     spec = module.ControlSpec()
-    spec.kind = getattr(module.Kind, info.name)
-    if info.name == "fttpnn":
+    spec.kind = getattr(module.Kind, info.section)
+    if info.name == "fttpnn_aw" and torque_limit is not None and np.any(np.isfinite(torque_limit)):
+        spec.freeze_limit = np.asarray(torque_limit, dtype=float).tolist()
+    if info.section == "fttpnn":
         from ..control.fttpnn import EPS_LIMIT
         from ..control.funnel import Funnel
         from ..control.rbf import node_centres
@@ -141,11 +150,11 @@ def control_spec(module: ModuleType, name: str, scenario: Scenario, arm: Arm) ->
         spec.transform = g.transform
         spec.eps_limit = EPS_LIMIT
         spec.funnel_a, spec.funnel_c = funnel.a, funnel.c
-    elif info.name == "pid":
+    elif info.section == "pid":
         spec.kp, spec.ki, spec.kd = scenario.pid.kp, scenario.pid.ki, scenario.pid.kd
-    elif info.name == "robust":
+    elif info.section == "robust":
         spec.K, spec.Lambda, spec.Es = scenario.robust.K, scenario.robust.Lambda, scenario.robust.Es
-    elif info.name == "ctc":
+    elif info.section == "ctc":
         spec.kp, spec.kd = scenario.ctc.kp, scenario.ctc.kd
         spec.damping = np.array(arm.model.damping, dtype=float).tolist()
     return spec

@@ -15,6 +15,7 @@ hint from :func:`~fttpnn_pin.sim.diagnosis.divergence_hint`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,15 +26,17 @@ import numpy as np
 
 from .._version import __version__
 from ..control.base import Reference
+from ..control.registry import controller_info
 from ..errors import SimulationDiverged
 from ..model.arm import Arm
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario, scenario_to_dict
 from ..scenario.parts import Guard
-from .continuous import METHOD, check_continuous, python_continuous
+from .continuous import METHOD, python_continuous
 from .diagnosis import divergence_hint
 from .engine import control_spec, native_arm, select
 from .plant import Plant, with_tip_mass
+from .real_arm import RealArm
 from .recorder import Recorder
 from .results import Run
 from .setup import Prepared, prepare
@@ -69,7 +72,6 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
     """
     module = select(engine)
     if run.scenario.timing.mode == "continuous":
-        check_continuous(run.scenario)
         if module is not None:
             return _native_continuous(run, module, progress)
         log, info = python_continuous(run, progress)
@@ -93,8 +95,8 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
     timing, guard = scenario.timing, scenario.guard
     steps = timing.steps
     model_every = max(1, round(timing.model_log_period / ref.control_period))
-    fttpnn = run.controller_name == "fttpnn"
-    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=fttpnn)
+    real = run.real
+    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=_estimates(run))
     payload_step = _payload_step(scenario)
     damping = np.array(arm.model.damping, dtype=float)
     loop = module.Loop()
@@ -103,17 +105,20 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
     loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
     loop.payload_step = payload_step
     loop.damping = damping
+    loop.torque_limit, loop.rate_limit = real.torque_limit, real.rate_limit
+    loop.delay, loop.q_quantum = real.delay, real.q_quantum
+    plant_arm = dataclasses.replace(arm, model=real.plant)
     heavier = (
-        native_arm(module, arm, with_tip_mass(arm, scenario.payload.mass).model)
+        native_arm(module, arm, with_tip_mass(plant_arm, scenario.payload.mass).model)
         if payload_step >= 0
         else None
     )
     model, state = log.model, log.state
     stepper = module.SampledRun(
-        plant=native_arm(module, arm),
+        plant=native_arm(module, arm, real.plant),
         nominal=native_arm(module, arm),
         payload=heavier,
-        control=control_spec(module, run.controller_name, scenario, arm),
+        control=control_spec(module, run.controller_name, scenario, arm, real.torque_limit),
         loop=loop,
         xd=np.ascontiguousarray(ref.xd),
         dxd=np.ascontiguousarray(ref.dxd),
@@ -128,14 +133,14 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
         hx_true=model["Hx_true"],
         cx_true=model["Cx_true"],
         gx_true=model["gx_true"],
-        tau_cmd=None,
+        tau_cmd=state["tau_cmd"],
         eps=log.eps,
         hx_hat=model.get("Hx_hat"),
         cx_hat=model.get("Cx_hat"),
         gx_hat=model.get("gx_hat"),
-        q_noise=None,
-        dq_noise=None,
-        disturbance=None,
+        q_noise=real.q_noise,
+        dq_noise=real.dq_noise,
+        disturbance=real.disturbance,
         q0=run.q0,
         dq0=run.dq0,
     )
@@ -168,11 +173,12 @@ def _native_continuous(
     timing, guard = scenario.timing, scenario.guard
     steps = timing.steps
     model_every = max(1, round(timing.model_log_period / timing.control_period))
-    fttpnn = run.controller_name == "fttpnn"
-    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=fttpnn)
+    real = run.real
+    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=_estimates(run))
     damping = np.array(arm.model.damping, dtype=float)
     loop = module.Loop()
     loop.steps, loop.dt = steps, timing.control_period
+    loop.torque_limit = real.torque_limit
     loop.model_every = model_every
     loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
     loop.damping = damping
@@ -190,19 +196,20 @@ def _native_continuous(
     reference.T, reference.beta0, reference.beta_inf = funnel.T, funnel.beta0, funnel.beta_inf
     reference.L1, reference.L2 = funnel.L1, funnel.L2
     payload = scenario.payload
+    plant_arm = dataclasses.replace(arm, model=real.plant)
     heavier = (
-        native_arm(module, arm, with_tip_mass(arm, payload.mass).model)
+        native_arm(module, arm, with_tip_mass(plant_arm, payload.mass).model)
         if payload.mass > 0
         else None
     )
     model, state = log.model, log.state
     started = time.perf_counter()
     code, step, value, t_stop, accepted, rejected, evaluations = module.run_continuous(
-        plant=native_arm(module, arm),
+        plant=native_arm(module, arm, real.plant),
         nominal=native_arm(module, arm),
         payload=heavier,
         payload_time=payload.time if payload.mass > 0 else 0.0,
-        control=control_spec(module, run.controller_name, scenario, arm),
+        control=control_spec(module, run.controller_name, scenario, arm, real.torque_limit),
         reference=reference,
         loop=loop,
         tolerances=tol,
@@ -214,7 +221,7 @@ def _native_continuous(
         hx_true=model["Hx_true"],
         cx_true=model["Cx_true"],
         gx_true=model["gx_true"],
-        tau_cmd=None,
+        tau_cmd=state["tau_cmd"],
         eps=log.eps,
         hx_hat=model.get("Hx_hat"),
         cx_hat=model.get("Cx_hat"),
@@ -269,33 +276,87 @@ def _diverged(
     raise SimulationDiverged(t, step, reason)
 
 
+class _Sensor:
+    """What the controller reads at t_k (Python reference of the compiled engine's measure):
+    the state ``delay`` periods ago, quantised to the encoder's step, with the seeded noise."""
+
+    def __init__(self, real: RealArm, q0: np.ndarray, dq0: np.ndarray) -> None:
+        self.real = real
+        self.history = [(q0, dq0)] * (real.delay + 1)
+
+    def read(self, k: int, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        real, slots = self.real, len(self.history)
+        self.history[k % slots] = (q, dq)
+        qm, dqm = self.history[max(k - real.delay, 0) % slots]
+        if real.q_quantum > 0:
+            qm = np.floor(qm / real.q_quantum + 0.5) * real.q_quantum
+        if real.q_noise is not None:
+            qm = qm + real.q_noise[k]
+        if real.dq_noise is not None:
+            dqm = dqm + real.dq_noise[k]
+        return qm, dqm
+
+
+def actuate(
+    tau_cmd: np.ndarray, tau_prev: np.ndarray, k: int, real: RealArm, dt: float
+) -> np.ndarray:
+    """The torque reaching the plant: the rate limit (after the first instant), then the
+    saturation; as the compiled engine's actuator."""
+    tau = tau_cmd.copy()
+    step = real.rate_limit * dt
+    limited = np.isfinite(step)
+    if k > 0 and limited.any():
+        # only a change larger than the limit is touched: an unlimited one stays bit-exact
+        change = tau - tau_prev
+        up, down = limited & (change > step), limited & (change < -step)
+        tau[up] = tau_prev[up] + step[up]
+        tau[down] = tau_prev[down] - step[down]
+    finite = np.isfinite(real.torque_limit)
+    tau[finite] = np.clip(tau[finite], -real.torque_limit[finite], real.torque_limit[finite])
+    return tau
+
+
 def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
     """The reference loop: every step in Python, each law in :mod:`fttpnn_pin.control`."""
-    scenario, arm, ref, ctrl = run.scenario, run.arm, run.reference, run.controller
+    scenario, arm, ref, ctrl, real = run.scenario, run.arm, run.reference, run.controller, run.real
     timing, guard = scenario.timing, scenario.guard
     steps = timing.steps
-    plant = Plant(arm, ref.control_period, timing.plant_substeps)
+    plant = Plant(
+        dataclasses.replace(arm, model=real.plant), ref.control_period, timing.plant_substeps
+    )
     model_every = max(1, round(timing.model_log_period / ref.control_period))
-    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=run.controller_name == "fttpnn")
-    kin_data, truth_data = arm.new_data(), arm.new_data()
+    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=_estimates(run))
+    kin_data, sense_data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
     report_every = max(1, steps // 100)
     payload = scenario.payload
     payload_step = _payload_step(scenario)
+    sensor = _Sensor(real, run.q0, run.dq0) if real.sensed else None
     q, dq = run.q0, run.dq0
+    tau_prev = np.zeros(arm.n)
     started = time.perf_counter()
     for k in range(steps + 1):
         if k == payload_step:  # the plant changes; the truth logged for plots follows it
             plant.add_tip_mass(payload.mass)
         x, dx, J, Jdot = arm.kinematics(kin_data, q, dq)
-        tau = ctrl.torque(k, q, dq, x, dx, J, Jdot)
+        if sensor is not None:  # the controller sees the measurement, the log the truth
+            qm, dqm = sensor.read(k, q, dq)
+            xm, dxm, Jm, Jdotm = arm.kinematics(sense_data, qm, dqm)
+            tau_cmd = ctrl.torque(k, qm, dqm, xm, dxm, Jm, Jdotm)
+        else:
+            tau_cmd = ctrl.torque(k, q, dq, x, dx, J, Jdot)
+        tau = actuate(tau_cmd, tau_prev, k, real, ref.control_period)
+        tau_prev = tau
+        # The guard watches the torque reaching the plant: a saturated actuator clips a
+        # runaway command, which is then a result (a lost funnel), not a divergence; a
+        # non-finite command is one either way.
         peak = np.abs(tau).max()
-        if not peak <= guard.max_torque:  # also catches NaN
+        if not (peak <= guard.max_torque and np.all(np.isfinite(tau_cmd))):
             raise SimulationDiverged(
                 ref.t[k],
                 k,
                 f"|tau| = {peak:.3g} N m exceeds guard.max_torque = {guard.max_torque:.3g}",
             )
-        log.record(k, q, dq, tau, x, dx, ctrl)
+        log.record(k, q, dq, tau, x, dx, ctrl, tau_cmd)
         if k % model_every == 0:
             try:
                 truth = pinocchio_workspace_dynamics(plant.arm, truth_data, q, dq)
@@ -304,7 +365,8 @@ def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
             log.record_model(k, truth, ctrl.estimates())
         if k == steps:
             break
-        q, dq = plant.hold(q, dq, tau)
+        held = tau if real.disturbance is None else tau + real.disturbance[k]
+        q, dq = plant.hold(q, dq, held)
         speed = np.abs(dq).max()
         # A NaN anywhere in an RK4 stage reaches dq, and NaN fails every comparison.
         if not speed <= guard.max_joint_speed:
@@ -320,6 +382,11 @@ def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
     if progress is not None:
         progress(1.0)
     return LoopResult(log, plant.damping, payload_step, wall, {"engine": "python"})
+
+
+def _estimates(run: Prepared) -> bool:
+    """Whether the run's controller has networks whose estimates are logged."""
+    return controller_info(run.controller_name).estimates
 
 
 def finish(run: Prepared, looped: LoopResult) -> Run:
@@ -345,9 +412,26 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         "duration": float(ref.t[-1]),
         "scenario": scenario_to_dict(scenario),
         "version": __version__,
+        "actuator": {
+            "torque_limit": _finite_or_none(run.real.torque_limit),
+            "rate_limit": _finite_or_none(run.real.rate_limit),
+        },
+        "joint_limits": {
+            name: _finite_or_none(getattr(run.real.limits, name))
+            for name in ("lower", "upper", "velocity", "effort")
+        },
+        "plant_model_error": scenario.plant.active,
         **looped.engine,
     }
-    return Run(arrays=looped.log.arrays(ref, run.funnel), meta=meta, wall_time=looped.wall_time)
+    arrays = dict(looped.log.arrays(ref, run.funnel))
+    if run.real.disturbance is not None:
+        arrays["tau_ext"] = run.real.disturbance  # on the plant with tau, held the same way
+    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time)
+
+
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    """A limit vector for JSON: None where there is no limit (inf)."""
+    return [float(v) if np.isfinite(v) else None for v in values]
 
 
 def simulate(

@@ -20,6 +20,7 @@ __all__ = [
     "Divergence",
     "EstimateErrors",
     "RunSummary",
+    "limit_metrics",
     "scenario_divergence",
     "settling_time",
     "summarize",
@@ -58,6 +59,69 @@ class RunSummary(TypedDict):
     time_outside_funnel: float
     first_violation_time: float | None
     estimate_errors_after_T: EstimateErrors | None
+    peak_torque_cmd: float
+    saturated_fraction: float
+    velocity_limit_violations: int
+    worst_velocity_ratio: float | None
+    position_limit_violations: int
+    worst_position_excess: float
+    worst_torque_ratio: float | None
+
+
+def _limit(meta: dict[str, Any], key: str, n: int) -> np.ndarray:
+    """A per-joint limit vector from a run's meta (inf where there is none, or none saved)."""
+    values = (meta.get("joint_limits") or {}).get(key)
+    if not values:
+        return np.full(n, np.inf if key != "lower" else -np.inf)
+    absent = -np.inf if key == "lower" else np.inf
+    return np.array([absent if v is None else float(v) for v in values])
+
+
+class LimitMetrics(TypedDict):
+    """The limit part of :class:`RunSummary` (:func:`limit_metrics`)."""
+
+    peak_torque_cmd: float
+    saturated_fraction: float
+    velocity_limit_violations: int
+    worst_velocity_ratio: float | None
+    position_limit_violations: int
+    worst_position_excess: float
+    worst_torque_ratio: float | None
+
+
+def limit_metrics(run: Run) -> LimitMetrics:
+    """The actuator's and the URDF's joint limits against the run (docs/robustness.md).
+
+    Returns:
+        ``peak_torque_cmd`` [N m]; ``saturated_fraction``: of the instants at which the plant
+        got another torque than commanded [-]; ``velocity_limit_violations`` and
+        ``position_limit_violations``: instants with some joint past its URDF limit;
+        ``worst_velocity_ratio``: max |dq_i| / limit_i (None without limits); the
+        ``worst_position_excess`` past a limit [rad]; ``worst_torque_ratio``: the largest
+        commanded |tau_i| over the URDF effort limit (None without limits).
+    """
+    n = run.q.shape[1]
+    tau = run.tau
+    cmd = run.arrays.get("tau_cmd", tau)
+    meta = run.meta
+    velocity, effort = _limit(meta, "velocity", n), _limit(meta, "effort", n)
+    lower, upper = _limit(meta, "lower", n), _limit(meta, "upper", n)
+    speed = np.abs(run.dq)
+    excess = np.maximum(run.q - upper, lower - run.q)
+    finite_v, finite_e = np.isfinite(velocity), np.isfinite(effort)
+    return LimitMetrics(
+        peak_torque_cmd=float(np.abs(cmd).max()),
+        saturated_fraction=float(np.mean(np.any(cmd != tau, axis=1))),
+        velocity_limit_violations=int(np.sum(np.any(speed > velocity, axis=1))),
+        worst_velocity_ratio=float((speed[:, finite_v] / velocity[finite_v]).max())
+        if finite_v.any()
+        else None,
+        position_limit_violations=int(np.sum(np.any(excess > 0, axis=1))),
+        worst_position_excess=float(max(excess.max(), 0.0)),
+        worst_torque_ratio=float((np.abs(cmd[:, finite_e]) / effort[finite_e]).max())
+        if finite_e.any()
+        else None,
+    )
 
 
 class Divergence(TypedDict):
@@ -160,11 +224,12 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         rms_error=float(np.sqrt(norm2.mean())),
         rms_error_after_T=float(np.sqrt(norm2[after].mean())) if after.any() else None,
         iae=float(np.sum(np.abs(e[:-1])) * ts),
-        peak_torque=float(np.abs(tau).max()),
+        peak_torque=float(np.abs(tau).max()),  # the applied torque (after the actuator)
         peak_torque_per_joint=np.abs(tau).max(axis=0).tolist(),
         rms_torque_per_joint=np.sqrt(np.mean(tau**2, axis=0)).tolist(),
         funnel_violations=int(outside.sum()),
         time_outside_funnel=float(outside.sum() * ts),
         first_violation_time=first,
         estimate_errors_after_T=_estimate_errors(run, T),
+        **limit_metrics(run),
     )

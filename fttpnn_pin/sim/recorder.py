@@ -24,7 +24,7 @@ class Recorder:
     """
 
     def __init__(self, rows: int, n: int, m: int, model_every: int, estimates: bool) -> None:
-        self.state = {k: np.empty((rows, n)) for k in ("q", "dq", "tau")}
+        self.state = {k: np.empty((rows, n)) for k in ("q", "dq", "tau", "tau_cmd")}
         self.state.update({k: np.empty((rows, m)) for k in ("x", "dx")})
         self.eps = np.empty((rows, m)) if estimates else None
         self.model_every = model_every
@@ -45,10 +45,17 @@ class Recorder:
         x: np.ndarray,
         dx: np.ndarray,
         ctrl: Controller,
+        tau_cmd: np.ndarray | None = None,
     ) -> None:
-        """Row k of the state logs (and eps, read from the controller)."""
+        """Row k of the state logs (and eps, read from the controller).
+
+        Args:
+            tau: the torque the plant receives [N m] (after the actuator).
+            tau_cmd: the controller's command [N m]; None when it is ``tau`` itself.
+        """
         s = self.state
         s["q"][k], s["dq"][k], s["tau"][k], s["x"][k], s["dx"][k] = q, dq, tau, x, dx
+        s["tau_cmd"][k] = tau if tau_cmd is None else tau_cmd
         if self.eps is not None:
             self.eps[k] = ctrl.transformed_error()
 

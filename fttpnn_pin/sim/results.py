@@ -3,8 +3,11 @@
 Layout of ``run.npz`` (load with ``allow_pickle=False``); one row per control instant
 t_k = k Ts, k = 0 .. N-1:
 
-- ``t`` (N,) [s]; ``q``, ``dq`` (N, n) joint state at t_k [rad, rad/s];
-  ``tau`` (N, n) joint torque [N m] held over [t_k, t_k + Ts) (zero-order hold);
+- ``t`` (N,) [s]; ``q``, ``dq`` (N, n) the true joint state at t_k [rad, rad/s];
+  ``tau`` (N, n) the joint torque the plant received [N m], held over [t_k, t_k + Ts)
+  (zero-order hold), after the actuator's rate limit and saturation; ``tau_cmd`` (N, n) the
+  controller's command (the same as ``tau`` without an ``[actuator]`` limit); ``tau_ext``
+  (N, n) the external disturbance torque held with it, when ``[disturbance]`` is on;
 - ``x``, ``dx``, ``xd``, ``dxd``, ``e`` (N, m) tip and desired position/velocity [m, m/s],
   e = xd - x; ``bound_lo``, ``bound_hi`` (N, m) the scenario's funnel on e at t_k (13);
 - ``eps`` (N, m) transformed error (17), NaN where e is outside the funnel;
@@ -12,13 +15,16 @@ t_k = k Ts, k = 0 .. N-1:
   ``gx_true`` (K, m) from Pinocchio; ``Hx_hat``, ``Cx_hat``, ``gx_hat`` the networks'
   estimates (FTTP-NN runs only);
 - ``meta``: a JSON string (controller, control_period, plant_substeps, plant_integrator,
-  urdf, tip_frame, gravity, workspace_rows, scenario, version, ...).
+  urdf, tip_frame, gravity, workspace_rows, scenario, version, engine, mode, actuator,
+  joint_limits, ...).
 
-Re-integrating ``tau[k]`` from ``(q[k], dq[k])`` over one period with RK4 on
-``pinocchio.aba`` (``plant_substeps`` steps; joint torque ``tau[k] - d * dq`` at each stage
-when ``meta["plant_joint_damping"]`` lists a URDF damping d; from ``meta["plant_payload"]
-["time"]`` on, the model with that point mass added at the tip frame) lands on
-``(q[k+1], dq[k+1])``.
+Re-integrating ``tau[k]`` (+ ``tau_ext[k]``) from ``(q[k], dq[k])`` over one period with RK4
+on ``pinocchio.aba`` (``plant_substeps`` steps; joint torque ``tau[k] - d * dq`` at each
+stage when ``meta["plant_joint_damping"]`` lists a URDF damping d; the plant's model is the
+URDF's with ``meta["scenario"]["plant"]``'s mass scale and centre-of-mass shifts when
+``meta["plant_model_error"]``, :func:`fttpnn_pin.sim.real_arm.plant_model`; from
+``meta["plant_payload"]["time"]`` on, that model with the point mass added at the tip frame)
+lands on ``(q[k+1], dq[k+1])`` (sampled mode).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from typing import IO, TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import RunFileError
-from ..files import atomic_write, atomic_write_text, json_text
+from ..files import atomic_write, atomic_write_text, json_safe, json_text
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -130,7 +136,9 @@ class Run:
         out.mkdir(parents=True, exist_ok=True)
         npz = out / "run.npz"
         payload = {k: np.ascontiguousarray(v) for k, v in sorted(self.arrays.items())}
-        payload["meta"] = np.array(json.dumps(self.meta, sort_keys=True))
+        payload["meta"] = np.array(
+            json.dumps(json_safe(self.meta), sort_keys=True, allow_nan=False)
+        )
         atomic_write(npz, lambda fh: _write_npz(fh, payload))
         if summary is not None:
             atomic_write_text(out / "summary.json", json_text(summary))
@@ -166,7 +174,11 @@ def check_layout(arrays: Mapping[str, np.ndarray], meta: Any) -> None:
 
     joints = np.shape(arrays["q"])[1:] if np.ndim(arrays["q"]) == 2 else None
     task = np.shape(arrays["x"])[1:] if np.ndim(arrays["x"]) == 2 else None
-    for names, width, label in ((_JOINT_ARRAYS, joints, "n"), (_TASK_ARRAYS, task, "m")):
+    optional = tuple(k for k in ("tau_cmd", "tau_ext") if k in arrays)
+    for names, width, label in (
+        ((*_JOINT_ARRAYS, *optional), joints, "n"),
+        (_TASK_ARRAYS, task, "m"),
+    ):
         for name in names:
             shape = np.shape(arrays[name])
             if width is None or len(shape) != 2 or shape[0] != rows or shape[1:] != width:

@@ -21,8 +21,9 @@ from ..errors import ConfigError
 from ..model.arm import Arm, check_task_rank
 from ..model.ik import solve_position
 from ..scenario.core import Scenario
+from ..scenario.path_check import MIN_CONDITION, check_path
 from ..scenario.resolve import arm_for
-from .path_check import MIN_CONDITION, check_path
+from .real_arm import RealArm, realise
 
 __all__ = [
     "Prepared",
@@ -125,19 +126,23 @@ def initial_state(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]
             f"(world axes {list(arm.rows)})",
             key="initial.x0",
         )
-    q0 = solve_position(arm, np.asarray(init.x0), np.asarray(init.q_guess))
+    x0, dx0 = np.asarray(init.x0, dtype=float), np.asarray(init.dx0, dtype=float)
+    if init.on_path:  # start on the reference: x(0) = x_d(0), dx(0) = dx_d(0)
+        xd, dxd, _ = scenario.trajectory.evaluate(np.zeros(1))
+        x0, dx0 = xd[0], dxd[0]
+    q0 = solve_position(arm, x0, np.asarray(init.q_guess))
     _x, _dx, J, _Jd = arm.kinematics(arm.new_data(), q0, np.zeros(arm.n))
     sv = np.linalg.svd(J, compute_uv=False)
     if not sv[-1] > MIN_CONDITION * sv[0]:
         cond = math.inf if sv[-1] == 0 else sv[0] / sv[-1]
         raise ConfigError(
-            f"initial.x0 = {list(init.x0)} puts the arm at a singularity: cond(J) = {cond:.3g} "
+            f"initial.x0 = {x0.tolist()} puts the arm at a singularity: cond(J) = {cond:.3g} "
             f"at q0 = {np.round(q0, 6).tolist()} rad (at most {1 / MIN_CONDITION:g} accepted); "
             "start away from a stretched or folded arm, or pick the other elbow with "
             "initial.q_guess",
             key="initial.x0",
         )
-    dq0 = np.linalg.solve(J, np.asarray(init.dx0, dtype=float))
+    dq0 = np.linalg.solve(J, dx0)
     return q0, dq0
 
 
@@ -154,6 +159,7 @@ class Prepared:
         controller: the controller, started.
         q0: initial joint angles [rad].
         dq0: initial joint velocities [rad/s].
+        real: the real-arm models made concrete: the plant, limits, noises, disturbance.
     """
 
     scenario: Scenario
@@ -164,6 +170,7 @@ class Prepared:
     controller: Controller
     q0: np.ndarray
     dq0: np.ndarray
+    real: RealArm
 
 
 def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = None) -> Prepared:
@@ -176,12 +183,15 @@ def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = No
         )
     check_task_rank(arm)
     check_memory(scenario, arm)
+    real = realise(scenario, arm)
     funnel = Funnel(scenario.funnel)
     ref = make_reference(scenario, funnel)
-    ctrl = build_controller(info.name, getattr(scenario, info.name), funnel, arm)
+    ctrl = build_controller(
+        info.name, getattr(scenario, info.section), funnel, arm, real.torque_limit
+    )
     q, dq = initial_state(scenario, arm)
     check_path(arm, scenario.trajectory, q, min(ref.t[-1], one_lap(scenario)))
-    if info.name == "fttpnn" and scenario.fttpnn.transform:
+    if info.section == "fttpnn" and scenario.fttpnn.transform:
         funnel.check_initial(ref.xd[0] - arm.tip_position(arm.new_data(), q))
     ctrl.start(ref, q)
-    return Prepared(scenario, info.name, arm, funnel, ref, ctrl, q, dq)
+    return Prepared(scenario, info.name, arm, funnel, ref, ctrl, q, dq, real)

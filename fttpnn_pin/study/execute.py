@@ -37,19 +37,24 @@ class RunFailedError(FttpnnError):
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One simulation: a controller on the paper's scenario with some overrides.
+    """One simulation: a controller on a shipped scenario with some overrides.
 
     Attributes:
         name: folder name under ``runs/`` and key in every table.
         controller: ``fttpnn``, ``pid``, ``robust`` or ``ctc``.
-        overrides: ``section.key=value`` strings applied to the paper's scenario.
+        overrides: ``section.key=value`` strings applied to the base scenario.
         label: what the run is, for tables.
+        base: the shipped scenario the overrides apply to (``paper``, ``asr_twodof``, ...).
+        keep: write ``run.npz`` beside ``summary.json`` (False: the summary only; the
+            overrides in it rerun the case with ``fttpnn-pin simulate``).
     """
 
     name: str
     controller: str
     overrides: tuple[str, ...] = ()
     label: str = ""
+    base: str = "paper"
+    keep: bool = True
 
 
 def _silent(event: Event) -> None:
@@ -99,7 +104,12 @@ def _work(index: int, spec: RunSpec, scenario: Scenario, directory: str) -> dict
             "diverged": None,
             "run": _plain(spec),
         }
-        result.save(out, summary)
+        if spec.keep:
+            result.save(out, summary)
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "run.npz").unlink(missing_ok=True)  # a stale file from an earlier reproduce
+            _write_json(out / "summary.json", summary)
     _SINK(("done", index, time.perf_counter() - started, summary))
     return summary
 

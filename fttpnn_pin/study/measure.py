@@ -59,6 +59,16 @@ class Claim:
     verdict: str
 
 
+def _estimate_growth(run: Run) -> float | None:
+    """max_t |H_hat(t)|_F / max_t |H(t)|_F: how far the inertia network's output (its weights)
+    grows; None for a controller without estimates."""
+    if "Hx_hat" not in run.arrays:
+        return None
+    hat = np.linalg.norm(run.arrays["Hx_hat"], axis=(1, 2))
+    true = np.linalg.norm(run.arrays["Hx_true"], axis=(1, 2))
+    return float(np.nanmax(hat) / np.nanmax(true))
+
+
 def reduce_run(run: Run) -> dict[str, Any]:
     """Numbers from a run's arrays that the claims need beyond :func:`metrics.summarize`.
 
@@ -66,7 +76,7 @@ def reduce_run(run: Run) -> dict[str, Any]:
         ``torque_fall_time`` [s], ``torque_crest_after_T`` [-], ``torque_peak_time`` [s],
         ``velocity_rms_error_after_T`` and ``velocity_max_error_after_T`` [m/s],
         ``bound_at_first_violation`` [m], ``fraction_outside_after_T`` [-]; None where the
-        run does not reach T.
+        run does not reach T; ``estimate_growth`` [-] (:func:`_estimate_growth`).
     """
     t, tau = run.t, np.abs(run.tau)
     T = float(run.meta["scenario"]["funnel"]["T"])
@@ -83,6 +93,7 @@ def reduce_run(run: Run) -> dict[str, Any]:
         )
     )
     out["torque_peak_time"] = float(t[np.argmax(tau.max(axis=1))])
+    out["estimate_growth"] = _estimate_growth(run)
     out["bound_at_first_violation"] = None if first is None else float(run.bound_hi[first].max())
     if not after.any():
         return out

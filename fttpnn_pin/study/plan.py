@@ -4,7 +4,8 @@
 scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T (Figures
 10-11), the control-period study (FTTP-NN and PID at half and double the period, and
 with twice the plant substeps), and, beyond the paper, the four controllers with a payload
-landing on the tip; and says how the studies use them. Nothing here runs.
+landing on the tip, the paper's continuous-time setting and the real-arm robustness cases
+(:mod:`fttpnn_pin.study.robustness`); and says how the studies use them. Nothing here runs.
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ..control.registry import COMPARED, REGISTRY
+from ..control.registry import COMPARED, PAPER_CONTROLLERS, REGISTRY
 from ..scenario.core import Scenario
 from .execute import RunSpec
+from .robustness import RobustCase, robustness_cases
 
 __all__ = [
     "CONTINUOUS",
@@ -43,7 +45,7 @@ PERIOD_CONTROLLERS = ("fttpnn", "pid")
 
 CONTINUOUS = ('timing.mode="continuous"',)
 """The override that runs a plan member in the paper's continuous-time setting."""
-_LABELS = {name: info.label for name, info in REGISTRY.items()}
+_LABELS = {name: REGISTRY[name].label for name in PAPER_CONTROLLERS}
 """Every registered controller runs once on the paper's scenario, labelled as in the figures."""
 
 
@@ -57,6 +59,10 @@ class Plan:
         T_sweep: (T [s], run name).
         period_cases: (run name, controller, Ts [s], substeps, reference run name).
         payload_runs: (controller, run name) of the payload robustness case.
+        continuous: (claims name, run name) of the continuous-time runs.
+        eta_sweep_continuous: the eta sweep in continuous time.
+        T_sweep_continuous: the T sweep in continuous time.
+        robustness: the real-arm cases (:mod:`fttpnn_pin.study.robustness`).
     """
 
     runs: tuple[RunSpec, ...]
@@ -67,6 +73,7 @@ class Plan:
     continuous: tuple[tuple[str, str], ...] = ()
     eta_sweep_continuous: tuple[tuple[float, str], ...] = ()
     T_sweep_continuous: tuple[tuple[float, str], ...] = ()
+    robustness: tuple[RobustCase, ...] = ()
 
     def continuous_summaries(self, summaries: Mapping[str, Any]) -> dict[str, Any]:
         """The continuous-time runs' summaries under the names the claims read: ``fttpnn``,
@@ -141,7 +148,9 @@ def paper_plan(base: Scenario) -> Plan:
                                         f"{spec.label}, continuous time")  # fmt: skip
                 runs.append(by_name[cont])
             target.append((value, cont))
+    robust, robust_runs = robustness_cases()
+    runs.extend(robust_runs)
     return Plan(
         tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases), tuple(payload),
-        tuple(continuous), tuple(sweeps[0]), tuple(sweeps[1]),
+        tuple(continuous), tuple(sweeps[0]), tuple(sweeps[1]), robust,
     )  # fmt: skip

@@ -20,15 +20,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
-from ..control.registry import CONTROLLERS
+from ..control.registry import PAPER_CONTROLLERS
 from ..errors import FttpnnError
 from ..files import atomic_write_text, check_output_folder, copy_file, staged_folder
-from ..scenario.core import apply_overrides, paper_scenario
+from ..scenario.core import apply_overrides, load_scenario, paper_scenario
 from .claims import evaluate_claims
 from .convergence import comparisons, sweep_note
 from .execute import Progress, execute
 from .plan import PAYLOAD, Plan, paper_plan
 from .render import generated_block, render, splice_generated
+from .robustness import robustness_table
 
 __all__ = ["reproduce"]
 
@@ -39,7 +40,7 @@ def _figures(
     """(file name, caption, maker) of every figure whose runs exist."""
     from ..viz import paper, studies
 
-    main = {c: loaded[c] for c in CONTROLLERS if c in loaded}
+    main = {c: loaded[c] for c in PAPER_CONTROLLERS if c in loaded}
     eta = {v: loaded[n] for v, n in plan.eta_sweep if n in loaded}
     T = {v: loaded[n] for v, n in plan.T_sweep if n in loaded}
     payload = {c: loaded[n] for c, n in plan.payload_runs if n in loaded}
@@ -83,12 +84,47 @@ def _figures(
             ),
         ),
     ]
+    figures += _robustness_figures(plan, loaded, summaries)
     if "fttpnn" not in main:
         return []
     skip = {"fig10_eta.png"} if not eta else set()
     skip |= {"fig11_T.png"} if not T else set()
     skip |= {"fig12_payload.png"} if not payload else set()
     return [f for f in figures if f[0] not in skip]
+
+
+def _robustness_figures(
+    plan: Plan, loaded: dict[str, Any], summaries: dict[str, dict[str, Any]]
+) -> list[tuple[str, str, Callable[[], Any]]]:
+    """Figures 13-15 (beyond the paper): the real-arm cases."""
+    from ..viz import robustness
+
+    if not plan.robustness:
+        return []
+    funnel = paper_scenario().funnel
+    arms: dict[str, dict[str, Any]] = {}
+    for case in plan.robustness:
+        if case.group == "example arm" and "centre" in case.setting and case.run in loaded:
+            arms.setdefault(case.setting, {})[case.controller] = loaded[case.run]
+    return [
+        (
+            "fig13_saturation.png",
+            "Figure 13 (beyond the paper): the paper's arm with its torque limited",
+            lambda: robustness.plot_saturation(plan.robustness, summaries),
+        ),
+        (
+            "fig14_faults.png",
+            "Figure 14 (beyond the paper): sensors, plant mass error and disturbances",
+            lambda: robustness.plot_faults(
+                plan.robustness, summaries, funnel.eta_hi * funnel.beta_inf
+            ),
+        ),
+        (
+            "fig15_arms.png",
+            "Figure 15 (beyond the paper): example arms with their URDF's effort limits",
+            lambda: robustness.plot_example_arms(arms),
+        ),
+    ]
 
 
 def _replay(recorded: Any, path: Path) -> tuple[str | None, str, bool]:
@@ -154,7 +190,9 @@ def reproduce(
     plan = paper_plan(base)
     extra = [] if duration is None else [f"timing.duration={duration!r}"]
     # Built (and validated) here, before any worker starts.
-    scenarios = {s.name: apply_overrides(base, [*s.overrides, *extra]) for s in plan.runs}
+    bases = {name: base if name == "paper" else load_scenario(name) for name in
+             {s.base for s in plan.runs}}  # fmt: skip
+    scenarios = {s.name: apply_overrides(bases[s.base], [*s.overrides, *extra]) for s in plan.runs}
     command = "fttpnn-pin reproduce" + ("" if duration is None else f" --duration {duration:g}")
     target = check_output_folder(out, "--out")
     with staged_folder(target, command) as stage:
@@ -197,7 +235,9 @@ def _reproduce_into(
     continuous = evaluate_claims(
         plan.continuous_summaries(summaries), plan.eta_sweep_continuous, plan.T_sweep_continuous
     )
-    needed = {*CONTROLLERS, *(n for _, n in (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs))}
+    swept = (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs)
+    needed = {*PAPER_CONTROLLERS, *(name for _, name in swept)}
+    needed |= {c.run for c in plan.robustness if c.group == "example arm" and "centre" in c.setting}
     loaded = {n: load_run(runs_dir / n) for n in sorted(needed) if not summaries[n]["diverged"]}
     figures = _write_figures(plan, loaded, summaries, out, figures_dir)
     print(f"figures: {len(figures)} written to {target}", file=stream, flush=True)
@@ -211,6 +251,7 @@ def _reproduce_into(
         report.metrics_table([(s.name, s.label, summaries[s.name]) for s in plan.runs]),
         report.period_table(plan.period_cases, summaries),
         report.convergence_table(compared),
+        robustness_table(plan.robustness, summaries),
     ]
     info = {
         "command": command,

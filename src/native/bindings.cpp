@@ -163,7 +163,8 @@ NB_MODULE(native, mod) {
       .def_rw("kp", &ControlSpec::kp)
       .def_rw("ki", &ControlSpec::ki)
       .def_rw("kd", &ControlSpec::kd)
-      .def_rw("damping", &ControlSpec::damping);
+      .def_rw("damping", &ControlSpec::damping)
+      .def_rw("freeze_limit", &ControlSpec::freeze_limit);
 
   nb::class_<Controller>(mod, "Controller")
       .def(

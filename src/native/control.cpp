@@ -41,6 +41,13 @@ void Controller::set_state(const double* values) {
   std::copy(values, values + state_.size(), state_.begin());
 }
 
+bool Controller::saturated(const Vec& tau) const {
+  if (spec_.freeze_limit.empty()) return false;
+  for (int i = 0; i < n_; ++i)
+    if (std::abs(tau[i]) > spec_.freeze_limit[i]) return true;
+  return false;
+}
+
 void Controller::basis(const double* inputs, int size, std::vector<double>& out) const {
   // (8): s_j = exp(-||Xi - c_j 1||^2 / b^2), the same centre on every input
   const double inv_b2 = 1.0 / (spec_.width * spec_.width);
@@ -112,6 +119,12 @@ void Controller::sampled(const RefPoint& ref, const Measured& s, double dt, Vec&
   switch (spec_.kind) {
     case Kind::Fttpnn: {
       fttpnn_terms(ref, s, state_.data());
+      for (int jnt = 0; jnt < n_; ++jnt) {
+        double acc = 0.0;
+        for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
+        tau[jnt] = acc;
+      }
+      if (saturated(tau)) return;  // fttpnn_aw: no learning while the actuator saturates
       const int l = nodes_;
       double* theta = state_.data();
       double* n_w = theta + m_ * m_ * l;
@@ -132,11 +145,6 @@ void Controller::sampled(const RefPoint& ref, const Measured& s, double dt, Vec&
         }
         const double fc = spec_.C * rk;
         for (int q = 0; q < l; ++q) m_w[k * l + q] += fc * s_phi_[q];
-      }
-      for (int jnt = 0; jnt < n_; ++jnt) {
-        double acc = 0.0;
-        for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
-        tau[jnt] = acc;
       }
       return;
     }
@@ -170,6 +178,7 @@ void Controller::continuous(const RefPoint& ref, const Measured& s, const double
       const int l = nodes_;
       const int size = static_cast<int>(state_.size());
       for (int i = 0; i < size; ++i) dstate[i] = -spec_.leakage * state[i];
+      if (saturated(tau)) return;  // fttpnn_aw: only the leakage acts while saturated
       double* theta = dstate;
       double* n_w = dstate + m_ * m_ * l;
       double* m_w = dstate + 2 * m_ * m_ * l;

@@ -29,6 +29,8 @@ struct ControlSpec {
   double kp = 450.0, ki = 1687.5, kd = 30.0;
   // CTC: the nominal model's joint damping, part of the true model it inverts
   std::vector<double> damping;
+  // fttpnn_aw (ours): the adaptation stops while |tau_i| > freeze_limit_i on any joint
+  std::vector<double> freeze_limit;
 };
 
 // The reference at one instant: x_d and its derivatives, the funnel's beta and its rate.
@@ -74,6 +76,7 @@ class Controller {
   // FTTP-NN's terms at a state: eps, dx_r, ddx_r, r, the bases, the estimates, tau_x.
   void fttpnn_terms(const RefPoint& ref, const Measured& s, const double* weights);
   void basis(const double* inputs, int size, std::vector<double>& out) const;
+  bool saturated(const Vec& tau) const;
 
   ControlSpec spec_;
   int n_, m_, nodes_;

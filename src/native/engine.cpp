@@ -92,7 +92,8 @@ void SampledRun::measure(int64_t k) {
   qm_ = history_q_[then];
   dqm_ = history_dq_[then];
   if (loop_.q_quantum > 0.0) {
-    for (int i = 0; i < n_; ++i) qm_[i] = std::round(qm_[i] / loop_.q_quantum) * loop_.q_quantum;
+    for (int i = 0; i < n_; ++i)
+      qm_[i] = std::floor(qm_[i] / loop_.q_quantum + 0.5) * loop_.q_quantum;
   }
   if (loop_.q_noise != nullptr)
     for (int i = 0; i < n_; ++i) qm_[i] += loop_.q_noise[k * n_ + i];
@@ -177,22 +178,26 @@ Status SampledRun::advance(int64_t until) {
     } else {
       ctrl_.sampled(ref, Measured{q_, dq_, x_, dx_, J_, Jdot_}, loop_.dt, tau_cmd_);
     }
-    const double peak = max_abs(tau_cmd_);
-    if (!(peak <= loop_.max_torque)) {  // also a NaN
-      st.code = 2;
-      st.step = k;
-      st.value = peak;
-      return st;
-    }
     tau_ = tau_cmd_;
     for (int i = 0; i < n_; ++i) {  // the actuator: rate limit, then saturation
       const double rate = loop_.rate_limit.size() ? loop_.rate_limit[i] : INFINITY;
       if (std::isfinite(rate) && k > 0) {
-        const double step = rate * loop_.dt;
-        tau_[i] = tau_prev_[i] + std::min(std::max(tau_[i] - tau_prev_[i], -step), step);
+        // only a change larger than the limit is touched: an unlimited one stays bit-exact
+        const double step = rate * loop_.dt, change = tau_[i] - tau_prev_[i];
+        if (change > step) tau_[i] = tau_prev_[i] + step;
+        if (change < -step) tau_[i] = tau_prev_[i] - step;
       }
       const double limit = loop_.torque_limit.size() ? loop_.torque_limit[i] : INFINITY;
       if (std::isfinite(limit)) tau_[i] = std::min(std::max(tau_[i], -limit), limit);
+    }
+    // The guard watches the torque reaching the plant (a saturated runaway command is a
+    // result, not a divergence); a non-finite command is a divergence either way.
+    const double peak = max_abs(tau_);
+    if (!(peak <= loop_.max_torque) || !std::isfinite(max_abs(tau_cmd_))) {
+      st.code = 2;
+      st.step = k;
+      st.value = peak;
+      return st;
     }
     tau_prev_ = tau_;
     put(out_.q, k, q_);
@@ -383,8 +388,8 @@ Status run_continuous(Arm* plant, Arm* nominal, Arm* payload, double payload_tim
         put(out.gx_hat, row, cl.controller().gx());
       }
     }
-    const double peak = max_abs(cl.tau_cmd_);
-    if (!(peak <= loop.max_torque)) {
+    const double peak = max_abs(cl.tau_);
+    if (!(peak <= loop.max_torque) || !std::isfinite(max_abs(cl.tau_cmd_))) {
       st.code = 2;
       st.step = next;
       st.value = peak;
