@@ -38,8 +38,21 @@ class EstimateErrors(TypedDict):
     gx: float
 
 
-class RunSummary(TypedDict):
-    """What ``summary.json`` holds for a finished run (see :func:`summarize`)."""
+class LimitMetrics(TypedDict):
+    """The limit part of :class:`RunSummary` (:func:`limit_metrics`)."""
+
+    peak_torque_cmd: float
+    saturated_fraction: float
+    velocity_limit_violations: int
+    worst_velocity_ratio: float | None
+    position_limit_violations: int
+    worst_position_excess: float
+    worst_torque_ratio: float | None
+
+
+class RunSummary(LimitMetrics):
+    """What ``summary.json`` holds for a finished run (see :func:`summarize`); the limit
+    metrics come from :class:`LimitMetrics`."""
 
     controller: str
     band: float
@@ -59,13 +72,6 @@ class RunSummary(TypedDict):
     time_outside_funnel: float
     first_violation_time: float | None
     estimate_errors_after_T: EstimateErrors | None
-    peak_torque_cmd: float
-    saturated_fraction: float
-    velocity_limit_violations: int
-    worst_velocity_ratio: float | None
-    position_limit_violations: int
-    worst_position_excess: float
-    worst_torque_ratio: float | None
 
 
 def _limit(meta: dict[str, Any], key: str, n: int) -> np.ndarray:
@@ -75,18 +81,6 @@ def _limit(meta: dict[str, Any], key: str, n: int) -> np.ndarray:
         return np.full(n, np.inf if key != "lower" else -np.inf)
     absent = -np.inf if key == "lower" else np.inf
     return np.array([absent if v is None else float(v) for v in values])
-
-
-class LimitMetrics(TypedDict):
-    """The limit part of :class:`RunSummary` (:func:`limit_metrics`)."""
-
-    peak_torque_cmd: float
-    saturated_fraction: float
-    velocity_limit_violations: int
-    worst_velocity_ratio: float | None
-    position_limit_violations: int
-    worst_position_excess: float
-    worst_torque_ratio: float | None
 
 
 def limit_metrics(run: Run) -> LimitMetrics:
