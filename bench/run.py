@@ -1,7 +1,7 @@
 """Speed of the closed loop, as ratios measured in one run (docs/controller.md#speed).
 
     .venv/bin/python bench/run.py [--duration S] [--controllers fttpnn pid ...] [--repeat N]
-                                  [--no-scipy] [--reproduce]
+                                  [--no-scipy] [--reproduce] [--study]
 
 Prints, in one run:
 
@@ -13,7 +13,9 @@ Prints, in one run:
    plain numpy right-hand side of the same loop (the package's reference laws, no recording),
    at the same tolerances, with both runs' max |e| after T;
 3. the cold start: a fresh ``python -m fttpnn_pin simulate`` of 0.01 s, imports included;
-4. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``.
+4. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``;
+5. with ``--study``: a 20-run study on 1 and 2 local processes and a 2-worker Dask
+   LocalCluster, and the speed-ups.
 """
 
 from __future__ import annotations
@@ -83,6 +85,9 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-scipy", action="store_true", help="skip the scipy comparison")
     parser.add_argument("--reproduce", action="store_true", help="also time reproduce --jobs 2")
+    parser.add_argument(
+        "--study", action="store_true", help="also time a 20-run study on 1, 2 and Dask workers"
+    )
     args = parser.parse_args()
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={args.duration!r}"])
     simulate(apply_overrides(scenario, ["timing.duration=0.01"]), "fttpnn")  # imports
@@ -138,6 +143,41 @@ def main() -> None:
                 [*repro, "--out", str(Path(tmp) / "repro")], check=True, capture_output=True
             )
             print(f"== reproduce --jobs 2: {time.perf_counter() - started:.1f} s")
+        if args.study:
+            study_speedup(Path(tmp), args.duration)
+
+
+STUDY = """[study]
+name = "bench"
+controllers = ["fttpnn", "pid"]
+seeds = 5
+duration = {duration!r}
+[grid]
+"actuator.torque_limit" = [200.0, 1000.0]
+[random]
+"sensor.q_noise" = {{ uniform = [0.0, 1e-4] }}
+"""
+
+
+def study_speedup(tmp: Path, duration: float) -> None:
+    """A 20-run study (summaries only) on 1 and 2 local processes and a 2-worker Dask
+    LocalCluster, each from a fresh process: wall times and the speed-ups, measured now."""
+    path = tmp / "bench_study.toml"
+    path.write_text(STUDY.format(duration=duration))
+    walls = {}
+    for label, where in (("1 process", ["--jobs", "1"]), ("2 processes", ["--jobs", "2"]),
+                         ("Dask local:2", ["--dask", "local:2"])):  # fmt: skip
+        out = tmp / f"study_{len(walls)}"
+        started = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "fttpnn_pin", "study", str(path), "--out", str(out), *where],
+            check=True, capture_output=True,
+        )  # fmt: skip
+        walls[label] = time.perf_counter() - started
+    one = walls["1 process"]
+    print(f"== study of 20 runs of {duration:g} s (wall time of the whole command)")
+    for label, wall in walls.items():
+        print(f"{label:>14}: {wall:6.1f} s  speed-up {one / wall:4.2f}x")
 
 
 if __name__ == "__main__":

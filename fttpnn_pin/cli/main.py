@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "replay": ("fttpnn_pin.cli.replay", "replay a saved run in meshcat, live or as one HTML file"),
     "scale": ("fttpnn_pin.cli.scale", "write a scenario for your arm: the paper's tuning scaled"),
+    "study": ("fttpnn_pin.cli.study", "grids and Monte Carlo over scenario keys, local or Dask"),
 }
 
 

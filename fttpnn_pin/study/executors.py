@@ -1,0 +1,255 @@
+"""Where a study's runs execute: this process, a local process pool, or Dask distributed.
+
+Each run is a :class:`Task` (plain data: it crosses process and machine boundaries) that
+:func:`run_task` turns into ``<folder>/summary.json`` — written atomically, so a file that
+exists is a finished result — and a small record for the table. A divergence is a result; so
+is a run the package refuses (its message is recorded). Executors only decide where
+:func:`run_task` runs and retry a run whose worker died:
+
+- :class:`InProcess` (``--jobs 1``);
+- :class:`LocalPool` (``--jobs N``): a ``spawn`` process pool, rebuilt after a worker dies;
+- :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): the tasks go to a
+  Dask scheduler, which reschedules the task of a worker that dies.
+
+A run whose worker died :data:`ATTEMPTS` times is recorded as failed. The environment
+variable ``FTTPNN_STUDY_KILL`` (a run id) makes the first worker that starts that run exit
+at once: the hook the tests use to kill a worker mid-study.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError, FttpnnError, SimulationDiverged
+from ..files import atomic_write_text, json_text
+from ..scenario.core import scenario_from_dict
+from ..sim.loop import simulate
+from ..sim.metrics import scenario_divergence, summarize
+
+__all__ = [
+    "ATTEMPTS",
+    "DaskExecutor",
+    "InProcess",
+    "LocalPool",
+    "Task",
+    "make_executor",
+    "run_task",
+]
+
+ATTEMPTS = 3
+"""Times a run is started before a dying worker makes it a failed run."""
+KILL_VARIABLE = "FTTPNN_STUDY_KILL"
+
+Record = dict[str, Any]
+OnDone = Callable[[Record], None]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run, as plain data.
+
+    Attributes:
+        id: the run's id (:func:`fttpnn_pin.study.expand.run_id`).
+        controller: the controller's registry name.
+        scenario: the scenario as a plain dict (``scenario_to_dict``).
+        folder: where its ``summary.json`` (and ``run.npz``) go.
+        keep: also write ``run.npz``.
+    """
+
+    id: str
+    controller: str
+    scenario: dict[str, Any]
+    folder: str
+    keep: bool = False
+
+
+def _killed_here(task: Task) -> None:
+    """The test hook of the module docstring: exit like a killed worker, once per run."""
+    if os.environ.get(KILL_VARIABLE) != task.id:
+        return
+    marker = Path(task.folder).parent / f".{task.id}.killed"
+    if not marker.exists():
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.write_text("killed once by FTTPNN_STUDY_KILL\n")
+        os._exit(86)
+
+
+def run_task(task: Task) -> Record:
+    """Simulate one run and write its ``summary.json``; return its record.
+
+    Returns:
+        ``{"id", "summary", "wall_time"}``; ``summary`` carries ``diverged`` (None, or when and
+        why) or ``failed`` (the package's message for a run it refused).
+    """
+    _killed_here(task)
+    started = time.perf_counter()
+    folder = Path(task.folder)
+    scenario = scenario_from_dict(task.scenario)
+    summary: dict[str, Any]
+    try:
+        result = simulate(scenario, task.controller)
+    except SimulationDiverged as exc:
+        summary = {**scenario_divergence(scenario, task.controller, exc), "failed": None}
+    except FttpnnError as exc:
+        summary = {"controller": task.controller, "diverged": None, "failed": str(exc)}
+    else:
+        summary = {**summarize(result), "diverged": None, "failed": None}
+        if task.keep:
+            result.save(folder, {**summary, "id": task.id})
+    summary["id"] = task.id
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(folder / "summary.json", json_text(summary))
+    return {"id": task.id, "summary": summary, "wall_time": time.perf_counter() - started}
+
+
+def _failed(task: Task, reason: str) -> Record:
+    """The record (and summary.json) of a run that could not be run to the end."""
+    summary = {"controller": task.controller, "diverged": None, "failed": reason, "id": task.id}
+    folder = Path(task.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(folder / "summary.json", json_text(summary))
+    return {"id": task.id, "summary": summary, "wall_time": None}
+
+
+class InProcess:
+    """Every run in this process, one after the other."""
+
+    description = "this process"
+
+    def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
+        """Run ``tasks``, calling ``on_done`` with each record."""
+        for task in tasks:
+            on_done(run_task(task))
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class LocalPool:
+    """A pool of ``jobs`` spawned processes; rebuilt (and the lost runs retried) when a
+    worker dies.
+
+    Args:
+        jobs: worker processes (>= 2).
+    """
+
+    def __init__(self, jobs: int) -> None:
+        self.jobs = jobs
+        self.description = f"{jobs} local processes"
+        self._context = multiprocessing.get_context("spawn")
+
+    def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
+        """Run ``tasks`` on the pool, calling ``on_done`` with each record as it finishes.
+
+        At most ``jobs`` runs are in flight, so every submitted run has started: when a
+        worker dies, exactly those runs lose an attempt and go back to the queue.
+        """
+        queue = list(tasks)[::-1]  # popped from the end: the study's order
+        attempts: dict[str, int] = {}
+        while queue:
+            pool = ProcessPoolExecutor(self.jobs, mp_context=self._context)
+            running: dict[Any, Task] = {}
+            try:
+                while queue or running:
+                    while queue and len(running) < self.jobs:
+                        task = queue.pop()
+                        attempts[task.id] = attempts.get(task.id, 0) + 1
+                        running[pool.submit(run_task, task)] = task
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    broken = []
+                    for future in done:
+                        task = running.pop(future)
+                        try:
+                            on_done(future.result())
+                        except BrokenProcessPool:
+                            broken.append(task)
+                    if broken:  # a worker died: every run in flight is lost with the pool
+                        broken += list(running.values())
+                        running.clear()
+                        for task in broken:
+                            if attempts[task.id] >= ATTEMPTS:
+                                on_done(_failed(task, f"its worker died {ATTEMPTS} times"))
+                            else:
+                                queue.append(task)
+                        break
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    def close(self) -> None:
+        """Nothing held between runs."""
+
+
+class DaskExecutor:
+    """Runs on a Dask scheduler: an existing one (``tcp://host:8786``) or a ``LocalCluster``
+    of ``N`` worker processes started here (``local:N``).
+
+    Args:
+        address: ``tcp://...`` (or any address ``distributed.Client`` takes) or ``local:N``.
+
+    Raises:
+        ConfigError: the address is malformed, or no scheduler answers there.
+    """
+
+    def __init__(self, address: str) -> None:
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        if address.startswith("local:"):
+            count = address.partition(":")[2]
+            if not count.isdigit() or int(count) < 1:
+                raise ConfigError(f"--dask {address}: expected local:N with N >= 1 workers",
+                                  key="dask")  # fmt: skip
+            self.cluster = LocalCluster(
+                n_workers=int(count), threads_per_worker=1, processes=True,
+                dashboard_address=None, host="127.0.0.1",
+            )  # fmt: skip
+            self.client = Client(self.cluster)
+            self.description = f"a Dask LocalCluster of {count} worker processes"
+        else:
+            try:
+                self.client = Client(address, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise ConfigError(f"--dask {address}: no Dask scheduler answers there ({exc})",
+                                  key="dask") from None  # fmt: skip
+            workers = len(self.client.scheduler_info().get("workers", {}))
+            self.description = f"the Dask scheduler at {address} ({workers} workers)"
+
+    def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
+        """Submit every task; call ``on_done`` with each record as it finishes."""
+        from distributed import as_completed
+
+        by_key = {}
+        futures = []
+        for task in tasks:
+            future = self.client.submit(run_task, task, key=f"fttpnn-run-{task.id}", pure=False)
+            by_key[future.key] = task
+            futures.append(future)
+        for future in as_completed(futures):
+            task = by_key[future.key]
+            if future.status == "finished":
+                on_done(future.result())
+            else:  # KilledWorker after the scheduler's own retries, or an unexpected error
+                on_done(_failed(task, f"the Dask task failed: {future.exception()!r}"))
+
+    def close(self) -> None:
+        """Close the client (and the local cluster it started)."""
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_executor(jobs: int, dask: str | None) -> InProcess | LocalPool | DaskExecutor:
+    """The executor the options name (``--dask`` wins over ``--jobs``)."""
+    if dask:
+        return DaskExecutor(dask)
+    return InProcess() if jobs <= 1 else LocalPool(jobs)

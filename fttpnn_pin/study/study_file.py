@@ -1,0 +1,274 @@
+"""A study file: which scenario, which controllers, which keys to sweep and which to draw.
+
+    [study]
+    name = "robustness"
+    base = "paper"                      # a shipped scenario name or a scenario file
+    controllers = ["fttpnn", "pid", "robust"]
+    seeds = 50                          # Monte Carlo repetitions of every grid point
+    seed = 0                            # the study's own seed (default 0)
+    duration = 10.0                     # optional: timing.duration of every run [s]
+    [grid]                              # the Cartesian product over any scenario keys
+    "actuator.torque_limit" = [100.0, 200.0, 1000.0]
+    [random]                            # drawn per repetition, from the run's own generator
+    "plant.mass_scale" = { uniform = [0.7, 1.3] }
+    "sensor.q_noise" = { normal = [1e-4, 2e-5] }
+    "disturbance.kind" = { choice = ["none", "sinusoid"] }
+
+:func:`load_study` reads and checks it whole before anything runs: unknown sections and
+keys, an empty grid list, a distribution of another form, a key the scenario does not have
+or a value it refuses are each one :class:`~fttpnn_pin.errors.ConfigError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..control.registry import CONTROLLERS
+from ..errors import ConfigError
+from ..scenario.core import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Distribution", "StudySpec", "load_study", "set_keys", "shipped_studies"]
+
+_STUDY_KEYS = ("name", "base", "controllers", "seeds", "seed", "duration")
+MAX_RUNS = 1_000_000
+"""Most runs one study may expand to."""
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """How one ``[random]`` key is drawn.
+
+    Attributes:
+        kind: ``uniform`` ([low, high)), ``normal`` (mean, standard deviation) or ``choice``.
+        values: its two parameters, or the choices.
+    """
+
+    kind: str
+    values: tuple[Any, ...]
+
+    def draw(self, rng: np.random.Generator) -> Any:
+        """One value, from ``rng``: a float, or one of the choices as given."""
+        if self.kind == "uniform":
+            return float(rng.uniform(self.values[0], self.values[1]))
+        if self.kind == "normal":
+            return float(rng.normal(self.values[0], self.values[1]))
+        return self.values[int(rng.integers(len(self.values)))]
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A checked study file.
+
+    Attributes:
+        name: the study's name (its report's title).
+        base: the scenario every run starts from (with ``duration`` applied).
+        base_name: how the file named it (a shipped name or a path).
+        controllers: registry names, in the file's order.
+        seeds: repetitions of every grid point (>= 1).
+        seed: the study's seed (>= 0): every run's draws and noise seed derive from it.
+        grid: (scenario key, values) in the file's order; their product is the grid.
+        random: (scenario key, distribution) in the file's order.
+        source: the file's text (kept in study.json).
+    """
+
+    name: str
+    base: Scenario
+    base_name: str
+    controllers: tuple[str, ...]
+    seeds: int
+    seed: int
+    grid: tuple[tuple[str, tuple[Any, ...]], ...]
+    random: tuple[tuple[str, Distribution], ...]
+    source: str
+
+    @property
+    def points(self) -> int:
+        """Grid points (1 without a grid)."""
+        return math.prod(len(values) for _, values in self.grid)
+
+    @property
+    def runs(self) -> int:
+        """Runs the study expands to."""
+        return self.points * len(self.controllers) * self.seeds
+
+
+def shipped_studies() -> list[str]:
+    """Names of the studies shipped in ``fttpnn_pin/scenario/scenarios/studies``."""
+    folder = resources.files("fttpnn_pin.scenario") / "scenarios" / "studies"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def set_keys(scenario: Scenario, values: dict[str, Any]) -> Scenario:
+    """``scenario`` with dotted keys (``fttpnn.K``, ``seed``) set to values (checked)."""
+    data = scenario_to_dict(scenario)
+    for key, value in values.items():
+        section, dot, name = key.partition(".")
+        if dot:
+            data.setdefault(section, {})[name] = value
+        else:
+            data[section] = value
+    return scenario_from_dict(data)
+
+
+def _read(path: str) -> tuple[str, str]:
+    """(text, where) of a study file or a shipped study."""
+    if path in shipped_studies() and not Path(path).is_file():
+        folder = resources.files("fttpnn_pin.scenario") / "scenarios" / "studies"
+        return (folder / f"{path}.toml").read_text(), f"{path}.toml"
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(
+            f"study file not found: {p}; give a TOML file or one of: {', '.join(shipped_studies())}"
+        )
+    try:
+        return p.read_bytes().decode("utf-8"), str(p)
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p} is not UTF-8 text (byte {exc.start}); save it as UTF-8") from None
+
+
+def _distribution(key: str, table: Any) -> Distribution:
+    where = f"random.{key}"
+    forms = "{ uniform = [low, high] }, { normal = [mean, std] } or { choice = [a, b, ...] }"
+    if not isinstance(table, dict) or len(table) != 1:
+        raise ConfigError(f"{where} = {table!r}: expected one of {forms}", key=where)
+    ((kind, values),) = table.items()
+    if kind not in ("uniform", "normal", "choice"):
+        raise ConfigError(f"{where} has '{kind}': expected one of {forms}", key=where)
+    if not isinstance(values, list) or not values:
+        raise ConfigError(f"{where}.{kind} = {values!r}: expected a non-empty list", key=where)
+    if kind != "choice":
+        numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        if len(values) != 2 or len(numbers) != 2 or not all(map(math.isfinite, numbers)):
+            raise ConfigError(
+                f"{where}.{kind} = {values!r}: expected two finite numbers", key=where
+            )
+        low, high = numbers
+        if kind == "uniform" and not low < high:
+            raise ConfigError(f"{where}.uniform = {values!r}: needs low < high", key=where)
+        if kind == "normal" and not high > 0:
+            raise ConfigError(
+                f"{where}.normal = {values!r}: the standard deviation must be > 0", key=where
+            )
+    return Distribution(kind, tuple(values))
+
+
+def _check_values(base: Scenario, key: str, values: list[Any], where: str) -> None:
+    """Every value the key may take must give a valid scenario (refused here, named)."""
+    for value in values:
+        try:
+            set_keys(base, {key: value})
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}", key=where) from None
+
+
+def load_study(path: str | Path) -> StudySpec:
+    """Read and check a study file (or a shipped study by name).
+
+    Raises:
+        ConfigError: a missing or unreadable file, TOML syntax, an unknown section or key, an
+            empty grid list, a distribution of another form, or a key or value the base
+            scenario refuses; one line, naming it.
+    """
+    text, where = _read(str(path))
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where} is not valid TOML: {exc}") from None
+    unknown = sorted(set(data) - {"study", "grid", "random"})
+    if unknown:
+        raise ConfigError(
+            f"{where}: unknown section [{unknown[0]}]; a study has [study], [grid], [random]",
+            key=unknown[0],
+        )
+    study = data.get("study")
+    if not isinstance(study, dict):
+        raise ConfigError(f"{where} has no [study] section (name, base, controllers, seeds)")
+    extra = sorted(set(study) - set(_STUDY_KEYS))
+    if extra:
+        raise ConfigError(
+            f"{where}: unknown key study.{extra[0]}; known: {', '.join(_STUDY_KEYS)}",
+            key=f"study.{extra[0]}",
+        )
+    name = study.get("name", Path(where).stem)
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"study.name = {name!r}: expected a non-empty string", key="study.name")
+    base_name = study.get("base", "paper")
+    if not isinstance(base_name, str):
+        raise ConfigError(f"study.base = {base_name!r}: expected a scenario name or file",
+                          key="study.base")  # fmt: skip
+    base_path = base_name
+    if not Path(base_name).is_absolute() and Path(where).is_file():
+        beside = Path(where).parent / base_name
+        base_path = str(beside) if beside.is_file() else base_name
+    try:
+        base = load_scenario(base_path)
+    except ConfigError as exc:
+        raise ConfigError(f"study.base: {exc}", key="study.base") from None
+    controllers = study.get("controllers", ["fttpnn"])
+    if (
+        not isinstance(controllers, list)
+        or not controllers
+        or not all(isinstance(c, str) for c in controllers)
+    ):
+        raise ConfigError(
+            f"study.controllers = {controllers!r}: expected a non-empty list of names",
+            key="study.controllers",
+        )
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ConfigError(
+                f"study.controllers has '{c}'; known: {', '.join(CONTROLLERS)}",
+                key="study.controllers",
+            )
+    if len(set(controllers)) != len(controllers):
+        raise ConfigError("study.controllers names a controller twice", key="study.controllers")
+    seeds, seed = study.get("seeds", 1), study.get("seed", 0)
+    for key, value in (("seeds", seeds), ("seed", seed)):
+        low = 1 if key == "seeds" else 0
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ConfigError(f"study.{key} = {value!r}: expected an integer >= {low}",
+                              key=f"study.{key}")  # fmt: skip
+    if "duration" in study:
+        try:
+            base = set_keys(base, {"timing.duration": study["duration"]})
+        except ConfigError as exc:
+            raise ConfigError(f"study.duration: {exc}", key="study.duration") from None
+    grid_table = data.get("grid", {})
+    random_table = data.get("random", {})
+    if not isinstance(grid_table, dict) or not isinstance(random_table, dict):
+        raise ConfigError(f"{where}: [grid] and [random] are tables of scenario keys")
+    grid: list[tuple[str, tuple[Any, ...]]] = []
+    for key, values in grid_table.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"grid.{key} = {values!r}: expected a non-empty list of values",
+                              key=f"grid.{key}")  # fmt: skip
+        _check_values(base, key, values, f"grid.{key}")
+        grid.append((key, tuple(values)))
+    random: list[tuple[str, Distribution]] = []
+    for key, table in random_table.items():
+        if key in grid_table:
+            raise ConfigError(f"{key} is in both [grid] and [random]; give it once", key=key)
+        dist = _distribution(key, table)
+        probe = list(dist.values) if dist.kind == "choice" else [float(dist.values[0])]
+        _check_values(base, key, probe, f"random.{key}")
+        random.append((key, dist))
+    spec = StudySpec(name, base, base_name, tuple(controllers), seeds, seed, tuple(grid),
+                     tuple(random), text)  # fmt: skip
+    if spec.runs > MAX_RUNS:
+        raise ConfigError(
+            f"{where} expands to {spec.runs:,} runs (grid {spec.points:,} points x "
+            f"{len(spec.controllers)} controllers x {seeds} seeds), more than {MAX_RUNS:,}"
+        )
+    return spec

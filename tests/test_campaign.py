@@ -1,0 +1,110 @@
+"""A study run: its files, resuming after an interruption, kept runs, the command line."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_executors import SMALL, without_wall_time
+
+from fttpnn_pin.sim.results import load_run
+from fttpnn_pin.study.campaign import run_study
+from fttpnn_pin.study.executors import InProcess
+from fttpnn_pin.study.study_file import load_study
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory):
+    path = tmp_path_factory.mktemp("spec") / "small.toml"
+    path.write_text(SMALL)
+    return load_study(path)
+
+
+@pytest.fixture(scope="module")
+def done(spec, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("done") / "out"
+    run_study(spec, out, InProcess(), stream=io.StringIO())
+    return out
+
+
+def test_the_study_writes_its_plan_table_report_and_figures(spec, done: Path) -> None:
+    plan = json.loads((done / "study.json").read_text())
+    assert plan["name"] == "small" and len(plan["runs"]) == 8 and plan["study_file"] == SMALL
+    assert (done / ".fttpnn-pin").is_file()
+    report = (done / "study.md").read_text()
+    assert "## Funnel held, per grid point and controller" in report
+    for name in ("held_1_actuator_torque_limit.png", "held_2_sensor_q_noise.png",
+                 "distributions.png"):  # fmt: skip
+        assert (done / name).stat().st_size > 10_000 and f"]({name})" in report
+    for run in plan["runs"]:
+        summary = json.loads((done / "runs" / run["id"] / "summary.json").read_text())
+        assert summary["id"] == run["id"] and summary["controller"] == run["controller"]
+        assert not (done / "runs" / run["id"] / "run.npz").exists()
+
+
+def test_a_rerun_runs_only_what_is_missing(spec, done: Path, tmp_path: Path) -> None:
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    ids = [r["id"] for r in json.loads((out / "study.json").read_text())["runs"]]
+    (out / "runs" / ids[1] / "summary.json").unlink()
+    (out / "runs" / ids[5] / "summary.json").write_text('{"id": "trunc')  # damaged: rerun
+    stream = io.StringIO()
+    outcome = run_study(spec, out, InProcess(), stream=stream)
+    assert (outcome["ran"], outcome["skipped"]) == (2, 6)
+    assert "8 runs, 6 finished earlier, 2 to run" in stream.getvalue()
+    assert without_wall_time((out / "results.csv").read_text()) == without_wall_time(
+        (done / "results.csv").read_text()
+    )
+
+
+def test_keep_runs_keeps_every_run_npz(spec, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_study(spec, out, InProcess(), keep_runs=True, stream=io.StringIO())
+    for folder in (out / "runs").iterdir():
+        run = load_run(folder)
+        assert run.t[-1] == pytest.approx(0.05)
+
+
+def test_an_interrupted_study_resumes(tmp_path: Path) -> None:
+    study = tmp_path / "long.toml"
+    study.write_text(SMALL.replace("seeds = 2", "seeds = 10").replace("0.05", "0.2"))
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "fttpnn_pin", "study", str(study), "--out", str(out),
+            "--jobs", "1"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(out.glob("runs/*/summary.json"))) < 3:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    finished = len(list(out.glob("runs/*/summary.json")))
+    assert 3 <= finished < 40 and not (out / "results.csv").exists()
+    rerun = subprocess.run(argv, capture_output=True, text=True, check=False)
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"40 runs, {finished} finished earlier, {40 - finished} to run" in rerun.stderr
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 41
+
+
+def test_the_command_line(tmp_path: Path) -> None:
+    study = tmp_path / "s.toml"
+    study.write_text(SMALL)
+    done = subprocess.run(
+        [sys.executable, "-m", "fttpnn_pin", "study", str(study), "--out", str(tmp_path / "o"),
+         "--jobs", "2"],
+        capture_output=True, text=True, check=False, env={**os.environ, "COLUMNS": "100"},
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert "study small: 8 runs, 0 finished earlier, 8 to run on 2 local processes" in done.stderr
+    assert "[8/8] " in done.stderr  # a line per run when stderr is not a terminal
+    assert (tmp_path / "o" / "results.csv").read_text().count("\n") == 9
