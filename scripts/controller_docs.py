@@ -24,7 +24,7 @@ import numpy as np
 
 from fttpnn_pin import load_run, paper_scenario
 from fttpnn_pin.scenario import apply_overrides
-from fttpnn_pin.study import Progress, RunSpec, execute, splice_generated
+from fttpnn_pin.study import RunProgress, RunSpec, execute, splice_generated
 
 PAGE = Path(__file__).resolve().parent.parent / "docs" / "controller.md"
 BURST_FACTOR = 4.0
@@ -92,8 +92,8 @@ def run_all(runs_dir: Path, jobs: int = 2, quiet: bool = True) -> dict[str, dict
     """Simulate every spec of :data:`SPECS` into ``runs_dir``; run name -> summary."""
     base = paper_scenario()
     scenarios = {s.name: apply_overrides(base, list(s.overrides)) for s in SPECS}
-    sink = (lambda event: None) if quiet else Progress([s.name for s in SPECS], sys.stderr)
-    return execute(SPECS, scenarios, runs_dir, jobs, sink)
+    progress = None if quiet else RunProgress(len(SPECS), sys.stderr)
+    return execute(SPECS, scenarios, runs_dir, jobs, progress)
 
 
 def _first_divergence(a: np.ndarray, b: np.ndarray, t: np.ndarray, tol: float) -> float | None:

@@ -26,7 +26,8 @@ from fttpnn_pin.study import (
     to_html,
     to_markdown,
 )
-from fttpnn_pin.study.execute import Progress, RunSpec, execute
+from fttpnn_pin.study.execute import RunSpec, execute
+from fttpnn_pin.study.progress import RunProgress
 
 DURATION = "0.3"
 FIGURES = (
@@ -222,16 +223,16 @@ def test_docs_block_is_rewritten_between_the_markers(serial: tuple[Path, str, Pa
     assert "### The paper's claims, as measured" in block and "### Metrics of every run" in block
 
 
-def test_progress_lines_name_each_run_once_started_and_once_finished(
+def test_progress_lines_name_each_run_once_when_it_finishes(
     serial: tuple[Path, str, Path, Path],
 ) -> None:
     err, n = serial[1], len(PLAN.runs)
-    for i, spec in enumerate(PLAN.runs, 1):
-        assert f"[{i}/{n}] {spec.name} ...\n" in err
-        finished = rf"\[{i}/{n}\] {re.escape(spec.name)}: (0.3 s simulated|diverged at t = )"
-        assert re.search(finished, err)
+    lines = re.findall(r"^\[(\d+)/(\d+)\] (\S+): (0\.3 s simulated|diverged at t = )", err, re.M)
+    assert sorted(name for *_, name, _ in lines) == sorted(s.name for s in PLAN.runs)
+    assert [int(k) for k, *_ in lines] == list(range(1, n + 1))  # counted as they finish
+    assert all(int(total) == n for _, total, *_ in lines)
     assert re.search(r"total wall time \d+\.\d s", err)
-    assert "\r" not in err  # not a terminal: no status line redraws
+    assert "\r" not in err  # not a terminal: no progress bar
 
 
 def test_jobs_do_not_change_any_file(serial: tuple[Path, str, Path, Path], parallel: Path) -> None:
@@ -260,7 +261,7 @@ def test_a_diverging_run_is_recorded_not_raised(tmp_path: Path) -> None:
         {"boom": apply_overrides(base, list(spec.overrides))},
         tmp_path,
         1,
-        Progress(["boom"], err),
+        RunProgress(1, err),
     )
     div = out["boom"]["diverged"]
     assert div["time"] == 0.0 and "guard.max_torque" in div["reason"]
@@ -336,16 +337,21 @@ class _Tty(io.StringIO):
         return True
 
 
-def test_progress_on_a_terminal_redraws_one_status_line() -> None:
+def test_progress_on_a_terminal_is_one_bar_with_its_eta() -> None:
     stream = _Tty()
-    progress = Progress(["a", "b"], stream)
-    progress(("start", 0))
-    progress(("start", 1))
-    for f in (0.001, 0.004, 0.4):  # 0.1 % and 0.4 % are still "0 %": no redraw for them
-        progress(("progress", 0, f))
-    progress(("done", 0, 1.25, {"duration": 10.0, "diverged": None}))
+    progress = RunProgress(2, stream)
+    progress("a", {"duration": 10.0, "diverged": None}, 1.25)
+    progress("b", {"duration": 10.0, "diverged": {"time": 0.5, "reason": "r"}}, 0.5)
+    progress.close()
     text = stream.getvalue()
-    assert "\r\033[K[1/2] a  40 % | [2/2] b   0 %" in text
-    assert text.count("[1/2] a   0 %") == 2  # drawn by the two starts only
-    assert "\r\033[K[1/2] a: 10 s simulated in 1.2 s\n" in text
-    assert "..." not in text  # the start lines are for logs, not terminals
+    assert "2/2" in text and "\r" in text and ("run/s" in text or "s/run" in text)
+    assert "[1/2] a:" not in text  # no log lines on a terminal
+    assert progress.walls == {"a": 1.25, "b": 0.5}
+
+
+def test_progress_in_a_log_says_each_fate() -> None:
+    stream = io.StringIO()
+    progress = RunProgress(3, stream, done=1)
+    progress("a", {"duration": 10.0, "diverged": None, "failed": None}, 1.25)
+    progress("b", {"diverged": None, "failed": "refused: x"}, None)
+    assert stream.getvalue() == ("[2/3] a: 10 s simulated in 1.2 s\n[3/3] b: failed: refused: x\n")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from .claims import ESTIMATE_TOL, evaluate_claims
 from .convergence import DQ_LIMIT, METRIC_LIMIT, comparisons, joint_difference, sweep_note
-from .execute import Progress, RunFailedError, RunSpec, execute
+from .execute import RunFailedError, RunSpec, execute
 from .measure import (
     TORQUE_FACTOR,
     VERDICTS,
@@ -31,6 +31,7 @@ from .plan import (
     Plan,
     paper_plan,
 )
+from .progress import RunProgress
 from .render import (
     BEGIN,
     END,
@@ -72,8 +73,8 @@ __all__ = [
     "Claim",
     "Comparison",
     "Plan",
-    "Progress",
     "RunFailedError",
+    "RunProgress",
     "RunSpec",
     "Summary",
     "Table",

@@ -24,6 +24,7 @@ from ..files import MARKER, atomic_write_text, check_output_folder, json_text
 from ..scenario.core import scenario_to_dict
 from .executors import DaskExecutor, InProcess, LocalPool, Task
 from .expand import StudyRun, expand
+from .progress import RunProgress
 from .render import Table, to_markdown
 from .study_file import StudySpec
 from .study_table import funnel_held, results_csv, row_status, wilson_interval
@@ -65,34 +66,6 @@ def _plan(spec: StudySpec, runs: Sequence[StudyRun]) -> dict[str, Any]:
             for r in runs
         ],
     }
-
-
-class _Progress:
-    """A tqdm bar with ETA on a terminal; one line per finished run otherwise."""
-
-    def __init__(self, total: int, done: int, stream: TextIO) -> None:
-        self.stream, self.total, self.count = stream, total, done
-        self.bar = None
-        if stream.isatty():
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, initial=done, file=stream, unit="run", dynamic_ncols=True)
-
-    def __call__(self, run: StudyRun, summary: dict[str, Any], wall: float | None) -> None:
-        self.count += 1
-        if self.bar is not None:
-            self.bar.update(1)
-            return
-        took = "" if wall is None else f" in {wall:.2f} s"
-        what = row_status(summary)
-        if what == "diverged":
-            what = f"diverged at t = {summary['diverged']['time']:.4g} s"
-        print(f"[{self.count}/{self.total}] {run.id} {run.controller} "
-              f"{dict(run.point) or ''}: {what}{took}", file=self.stream, flush=True)  # fmt: skip
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def summary_tables(runs: Sequence[StudyRun], summaries: dict[str, dict[str, Any]]) -> Table:
@@ -171,12 +144,14 @@ def run_study(
         file=stream, flush=True,
     )  # fmt: skip
     by_id = {r.id: r for r in runs}
-    progress = _Progress(len(runs), len(runs) - len(todo), stream)
+    progress = RunProgress(len(runs), stream, done=len(runs) - len(todo))
 
     def done(record: dict[str, Any]) -> None:
-        summaries[record["id"]] = record["summary"]
-        walls[record["id"]] = record["wall_time"]
-        progress(by_id[record["id"]], record["summary"], record["wall_time"])
+        run = by_id[record["id"]]
+        summaries[run.id] = record["summary"]
+        walls[run.id] = record["wall_time"]
+        label = f"{run.id} {run.controller} {_describe(run)}"
+        progress(label.rstrip(), record["summary"], record["wall_time"])
 
     tasks = [
         Task(r.id, r.controller, scenario_to_dict(r.scenario), str(runs_dir / r.id), keep_runs)
@@ -207,6 +182,12 @@ def run_study(
           f"{target / 'results.csv'}, {target / 'study.md'}", file=stream, flush=True)  # fmt: skip
     return {"runs": len(runs), "ran": len(todo), "skipped": len(runs) - len(todo),
             "wall": wall, "status": counts}  # fmt: skip
+
+
+def _describe(run: StudyRun) -> str:
+    """A run's grid point and repetition, for its progress line."""
+    point = ", ".join(f"{k}={v}" for k, v in run.point)
+    return f"({point}{', ' if point else ''}repetition {run.repetition})"
 
 
 def _wall_of(folder: Path) -> float | None:

@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +34,7 @@ from ..files import atomic_write_text, json_text
 from ..scenario.core import scenario_from_dict
 from ..sim.loop import simulate
 from ..sim.metrics import scenario_divergence, summarize
+from .measure import reduce_run
 
 __all__ = [
     "ATTEMPTS",
@@ -62,6 +64,8 @@ class Task:
         scenario: the scenario as a plain dict (``scenario_to_dict``).
         folder: where its ``summary.json`` (and ``run.npz``) go.
         keep: also write ``run.npz``.
+        reduce: add ``extra`` (:func:`fttpnn_pin.study.measure.reduce_run`) to the summary.
+        attach: more entries for the summary (``reproduce``: ``run``, the run's spec).
     """
 
     id: str
@@ -69,6 +73,8 @@ class Task:
     scenario: dict[str, Any]
     folder: str
     keep: bool = False
+    reduce: bool = False
+    attach: dict[str, Any] = field(default_factory=dict)
 
 
 def _killed_here(task: Task) -> None:
@@ -102,21 +108,32 @@ def run_task(task: Task) -> Record:
         summary = {"controller": task.controller, "diverged": None, "failed": str(exc)}
     else:
         summary = {**summarize(result), "diverged": None, "failed": None}
-        if task.keep:
-            result.save(folder, {**summary, "id": task.id})
-    summary["id"] = task.id
+        if task.reduce:
+            summary["extra"] = reduce_run(result)
+    summary = {**summary, **task.attach, "id": task.id}
     folder.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(folder / "summary.json", json_text(summary))
+    if task.keep and not (summary["diverged"] or summary["failed"]):
+        result.save(folder, summary)
+    else:
+        (folder / "run.npz").unlink(missing_ok=True)  # a stale file from an earlier run
+        atomic_write_text(folder / "summary.json", json_text(summary))
     return {"id": task.id, "summary": summary, "wall_time": time.perf_counter() - started}
 
 
 def _failed(task: Task, reason: str) -> Record:
     """The record (and summary.json) of a run that could not be run to the end."""
-    summary = {"controller": task.controller, "diverged": None, "failed": reason, "id": task.id}
+    summary = {"controller": task.controller, "diverged": None, "failed": reason,
+               **task.attach, "id": task.id}  # fmt: skip
     folder = Path(task.folder)
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / "summary.json", json_text(summary))
     return {"id": task.id, "summary": summary, "wall_time": None}
+
+
+def _ignore_interrupts() -> None:
+    """In a pool worker: Ctrl-C reaches the whole process group, and the command (the
+    parent) stops the pool and says so once (:mod:`fttpnn_pin.cli.interrupt`)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class InProcess:
@@ -155,7 +172,9 @@ class LocalPool:
         queue = list(tasks)[::-1]  # popped from the end: the study's order
         attempts: dict[str, int] = {}
         while queue:
-            pool = ProcessPoolExecutor(self.jobs, mp_context=self._context)
+            pool = ProcessPoolExecutor(
+                self.jobs, mp_context=self._context, initializer=_ignore_interrupts
+            )
             running: dict[Any, Task] = {}
             try:
                 while queue or running:

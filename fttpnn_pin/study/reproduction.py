@@ -26,8 +26,9 @@ from ..files import atomic_write_text, check_output_folder, copy_file, staged_fo
 from ..scenario.core import apply_overrides, load_scenario, paper_scenario
 from .claims import evaluate_claims
 from .convergence import comparisons, sweep_note
-from .execute import Progress, execute
+from .execute import execute
 from .plan import PAYLOAD, Plan, paper_plan
+from .progress import RunProgress
 from .render import generated_block, render, splice_generated
 from .robustness import robustness_table
 
@@ -226,7 +227,7 @@ def _reproduce_into(
     from . import report
 
     runs_dir = out / "runs"
-    progress = Progress([s.name for s in plan.runs], stream)
+    progress = RunProgress(len(plan.runs), stream)
     summaries = execute(plan.runs, scenarios, runs_dir, jobs, progress)
     run_wall = time.perf_counter() - started
 
