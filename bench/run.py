@@ -164,7 +164,7 @@ def study_speedup(tmp: Path, duration: float) -> None:
     LocalCluster, each from a fresh process: wall times and the speed-ups, measured now."""
     path = tmp / "bench_study.toml"
     path.write_text(STUDY.format(duration=duration))
-    walls = {}
+    walls: dict[str, float] = {}
     for label, where in (("1 process", ["--jobs", "1"]), ("2 processes", ["--jobs", "2"]),
                          ("Dask local:2", ["--dask", "local:2"])):  # fmt: skip
         out = tmp / f"study_{len(walls)}"

@@ -74,9 +74,10 @@ def main() -> None:
         end = f"<!-- END GENERATED {config} -->"
         block = f"{begin}\n{table(out)}\n{end}"
         pattern = re.compile(re.escape(begin) + ".*?" + re.escape(end), re.DOTALL)
-        if not pattern.search(text):
+        found = pattern.search(text)
+        if found is None:
             raise SystemExit(f"{PAGE} has no {begin} ... {end} block")
-        text = pattern.sub(lambda _m, b=block: b, text, count=1)
+        text = text[: found.start()] + block + text[found.end() :]
     PAGE.write_text(text)
     print(f"updated {PAGE}")
 

@@ -3,6 +3,7 @@ synthetic run of the paper's arm and its HTML replay page (replay tests)."""
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable
 from pathlib import Path
 
@@ -11,6 +12,12 @@ import pytest
 from fttpnn_pin import paper_urdf
 from fttpnn_pin.sim.results import Run
 from fttpnn_pin.viz.replay import play as replay
+
+# A shell starts a background job with SIGINT ignored, and an ignored signal stays ignored
+# across exec: the tests that press Ctrl-C on a command would then test nothing but that.
+# A handler (unlike SIG_IGN) is reset to the default in every child, as under a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,5 @@
-"""ruff (lint and format) and mypy are clean on the package: the test command runs both."""
+"""ruff (lint and format) and mypy are clean on the package, its scripts and benchmarks: the
+test command runs both."""
 
 from __future__ import annotations
 
