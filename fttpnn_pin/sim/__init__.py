@@ -17,6 +17,7 @@ from .metrics import (
     settling_time,
     summarize,
 )
+from .outcome import WILSON_Z, funnel_held, row_status, wilson_interval
 from .plant import Plant, rk4_step, with_tip_mass
 from .real_arm import JointLimits, RealArm, joint_limits, plant_model, realise
 from .recorder import Recorder
@@ -39,6 +40,7 @@ __all__ = [
     "PAPER_CIRCLE_RADIUS",
     "PAPER_PERIOD",
     "REQUIRED_ARRAYS",
+    "WILSON_Z",
     "Divergence",
     "EstimateErrors",
     "JointLimits",
@@ -55,6 +57,7 @@ __all__ = [
     "control_spec",
     "divergence_hint",
     "finish",
+    "funnel_held",
     "initial_state",
     "joint_limits",
     "limit_metrics",
@@ -70,6 +73,7 @@ __all__ = [
     "realise",
     "reference_point",
     "rk4_step",
+    "row_status",
     "run_loop",
     "run_prepared",
     "scenario_divergence",
@@ -77,5 +81,6 @@ __all__ = [
     "settling_time",
     "simulate",
     "summarize",
+    "wilson_interval",
     "with_tip_mass",
 ]

@@ -22,12 +22,13 @@ from typing import Any, TextIO
 from .._version import __version__
 from ..files import MARKER, atomic_write_text, check_output_folder, json_text
 from ..scenario.core import scenario_to_dict
+from ..sim.outcome import funnel_held, row_status, wilson_interval
 from .executors import DaskExecutor, InProcess, LocalPool, Task
 from .expand import StudyRun, expand
 from .progress import RunProgress
 from .render import Table, to_markdown
 from .study_file import StudySpec
-from .study_table import funnel_held, results_csv, row_status, wilson_interval
+from .study_table import results_csv
 
 __all__ = ["StudyOutcome", "finished_summary", "run_study", "summary_tables"]
 

@@ -1,4 +1,4 @@
-"""A study's results as a table: one row per run (``results.csv``), and rates with intervals.
+"""A study's results as a table: one row per run (``results.csv``).
 
 Every cell is written from a run's ``summary.json`` in a fixed form (``repr`` of floats, empty
 for None), rows in the study's order: the same study gives the same bytes, whichever executor
@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ..sim.outcome import funnel_held, row_status
 from .expand import StudyRun
 
-__all__ = ["METRICS", "funnel_held", "results_csv", "row_status", "wilson_interval"]
+__all__ = ["METRICS", "results_csv"]
 
 METRICS = (
     "settling_time",
@@ -36,30 +36,6 @@ METRICS = (
     "worst_position_excess",
 )
 """The summary's numbers in every row."""
-WILSON_Z = 1.959963984540054
-"""The standard normal's 97.5 % quantile: 95 % two-sided intervals."""
-
-
-def row_status(summary: Mapping[str, Any]) -> str:
-    """``ok``, ``diverged`` or ``failed``."""
-    if summary.get("failed"):
-        return "failed"
-    return "diverged" if summary.get("diverged") else "ok"
-
-
-def funnel_held(summary: Mapping[str, Any]) -> bool:
-    """Whether the run ended and its error never left the funnel (13)."""
-    return row_status(summary) == "ok" and summary.get("time_outside_funnel") == 0
-
-
-def wilson_interval(successes: int, trials: int, z: float = WILSON_Z) -> tuple[float, float]:
-    """Wilson's score interval for a binomial rate (95 % by default); (0, 1) for no trials."""
-    if trials == 0:
-        return 0.0, 1.0
-    p = successes / trials
-    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
-    half = z / (1 + z * z / trials) * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials**2))
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def _cell(value: Any) -> str:

@@ -8,14 +8,16 @@ runs. Same conventions as :mod:`fttpnn_pin.viz.paper`: functions return a Figure
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ..sim.results import Run
-from ..study.robustness import RobustCase
 from .style import LABELS, PALETTE, draw_line
+
+if TYPE_CHECKING:  # the study layer sits above: its record type names the argument only
+    from ..study.robustness import RobustCase
 
 __all__ = ["plot_example_arms", "plot_faults", "plot_saturation"]
 

@@ -7,14 +7,16 @@ Same conventions as :mod:`fttpnn_pin.viz.paper`: functions return a Figure.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..study.expand import StudyRun
-from ..study.study_table import funnel_held, row_status, wilson_interval
+from ..sim.outcome import funnel_held, row_status, wilson_interval
 from .style import LABELS, PALETTE
+
+if TYPE_CHECKING:  # the study layer sits above: its record type names the argument only
+    from ..study.expand import StudyRun
 
 __all__ = ["plot_distributions", "plot_held_rate"]
 
