@@ -15,12 +15,15 @@ Prints, in one run:
 3. the cold start: a fresh ``python -m fttpnn_pin simulate`` of 0.01 s, imports included;
 4. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``;
 5. with ``--study``: a 20-run study on 1 and 2 local processes and a 2-worker Dask
-   LocalCluster, and the speed-ups.
+   LocalCluster, and the speed-ups: of the whole command (imports, starting the workers, the
+   figures and report included) and of its run phase (the time the command reports for
+   running the runs, worker start-up included), and the serial remainder.
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 import tempfile
@@ -164,20 +167,25 @@ def study_speedup(tmp: Path, duration: float) -> None:
     LocalCluster, each from a fresh process: wall times and the speed-ups, measured now."""
     path = tmp / "bench_study.toml"
     path.write_text(STUDY.format(duration=duration))
-    walls: dict[str, float] = {}
+    walls: dict[str, tuple[float, float]] = {}
     for label, where in (("1 process", ["--jobs", "1"]), ("2 processes", ["--jobs", "2"]),
                          ("Dask local:2", ["--dask", "local:2"])):  # fmt: skip
         out = tmp / f"study_{len(walls)}"
         started = time.perf_counter()
-        subprocess.run(
+        done = subprocess.run(
             [sys.executable, "-m", "fttpnn_pin", "study", str(path), "--out", str(out), *where],
-            check=True, capture_output=True,
+            check=True, capture_output=True, text=True,
         )  # fmt: skip
-        walls[label] = time.perf_counter() - started
-    one = walls["1 process"]
-    print(f"== study of 20 runs of {duration:g} s (wall time of the whole command)")
-    for label, wall in walls.items():
-        print(f"{label:>14}: {wall:6.1f} s  speed-up {one / wall:4.2f}x")
+        whole = time.perf_counter() - started
+        ran = re.search(r"(\d+) runs in ([0-9.]+) s", done.stdout + done.stderr)
+        if ran is None:
+            raise SystemExit(f"the study printed no run time: {done.stderr[-500:]!r}")
+        walls[label] = (whole, float(ran.group(2)))
+    one, one_runs = walls["1 process"]
+    print(f"== study of 20 runs of {duration:g} s (wall time of the whole command; of its runs)")
+    for label, (whole, runs) in walls.items():
+        print(f"{label:>14}: {whole:6.1f} s  speed-up {one / whole:4.2f}x;  runs {runs:6.1f} s  "
+              f"speed-up {one_runs / runs:4.2f}x;  the rest {whole - runs:4.1f} s")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -108,3 +108,18 @@ def test_the_command_line(tmp_path: Path) -> None:
     assert "study small: 8 runs, 0 finished earlier, 8 to run on 2 local processes" in done.stderr
     assert "[8/8] " in done.stderr  # a line per run when stderr is not a terminal
     assert (tmp_path / "o" / "results.csv").read_text().count("\n") == 9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["gains", "period"])
+def test_docs_quote_the_shipped_studies_as_they_run_now(name: str, tmp_path: Path) -> None:
+    """docs/studies.md's generated tables are these studies' tables today: a change that moves
+    one number of them fails here until ``scripts/study_docs.py`` is run again."""
+    out = tmp_path / name
+    spec = load_study(name)
+    run_study(spec, out, InProcess(), stream=io.StringIO())
+    report = (out / "study.md").read_text()
+    table = report.split("## Funnel held, per grid point and controller\n", 1)[1]
+    table = table.split("\n![", 1)[0].strip()
+    docs = (Path(__file__).resolve().parent.parent / "docs" / "studies.md").read_text()
+    assert table in docs, f"docs/studies.md is stale for {name}: run scripts/study_docs.py"
