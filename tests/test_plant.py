@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from fttpnn_pin.model.arm import Arm, load_arm
-from fttpnn_pin.sim.plant import Plant, rk4_step
+from fttpnn_pin.sim.plant import Plant, joint_damping, rk4_step
 
 DOUBLE_PENDULUM = (
     "package://example-robot-data/robots/double_pendulum_description/urdf/double_pendulum.urdf"
@@ -46,13 +46,13 @@ def test_hold_is_substeps_of_rk4() -> None:
     for _ in range(3):
         q, dq = rk4_step(arm, data, q, dq, tau, 1e-3 / 3)
     assert np.array_equal(plant.hold(q0, dq0, tau)[0], q)
-    assert plant.damping is None  # the paper's arm has none
+    assert plant.damping is None and joint_damping(arm) is None  # the paper's arm has none
 
 
 def test_damping_is_applied_and_dissipates() -> None:
     arm = load_arm(DOUBLE_PENDULUM, tip_frame="link2", gravity=(0.0, 0.0, 0.0))
     plant = Plant(arm, 1e-3, 1)
-    assert plant.damping.tolist() == [0.05, 0.05]
+    assert plant.damping.tolist() == joint_damping(arm).tolist() == [0.05, 0.05]
     q, dq = np.array([0.3, -0.5]), np.array([2.0, -1.0])
     data = arm.new_data()
 

@@ -29,3 +29,14 @@ def test_invalid_sections(build, key: str) -> None:
     with pytest.raises(ConfigError) as info:
         build()
     assert info.value.key == key
+
+
+@pytest.mark.parametrize(
+    ("control_period", "model_log_period", "every"),
+    [(5e-5, 1e-3, 20), (5e-5, 1e-5, 1), (1e-4, 2.5e-4, 2), (3e-5, 1e-4, 3)],
+)
+def test_model_every_is_the_log_period_in_whole_control_periods(
+    control_period: float, model_log_period: float, every: int
+) -> None:
+    timing = Timing(control_period=control_period, model_log_period=model_log_period)
+    assert timing.model_every == every

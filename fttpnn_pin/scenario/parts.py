@@ -114,6 +114,11 @@ class Timing:
         """Number of control periods in the run."""
         return round(self.duration / self.control_period)
 
+    @property
+    def model_every(self) -> int:
+        """Control periods between two rows of the model log (``model_log_period``)."""
+        return max(1, round(self.model_log_period / self.control_period))
+
 
 @dataclass(frozen=True)
 class Guard:

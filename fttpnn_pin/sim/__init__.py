@@ -18,7 +18,7 @@ from .metrics import (
     summarize,
 )
 from .outcome import WILSON_Z, funnel_held, row_status, wilson_interval
-from .plant import Plant, rk4_step, with_tip_mass
+from .plant import Plant, joint_damping, rk4_step, with_tip_mass
 from .real_arm import JointLimits, RealArm, joint_limits, plant_model, realise
 from .recorder import Recorder
 from .results import REQUIRED_ARRAYS, Run, check_layout, load_run
@@ -59,6 +59,7 @@ __all__ = [
     "finish",
     "funnel_held",
     "initial_state",
+    "joint_damping",
     "joint_limits",
     "limit_metrics",
     "load_run",

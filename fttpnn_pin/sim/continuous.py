@@ -27,7 +27,6 @@ from scipy.integrate import solve_ivp
 
 from ..control.base import RefPoint
 from ..control.funnel import Funnel
-from ..control.registry import controller_info
 from ..errors import ConfigError, SimulationDiverged
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario
@@ -68,10 +67,8 @@ def python_continuous(
     timing, guard = scenario.timing, scenario.guard
     n, steps = arm.n, timing.steps
     grid = np.arange(steps + 1) * timing.control_period
-    model_every = max(1, round(timing.model_log_period / timing.control_period))
-    log = Recorder(
-        steps + 1, n, arm.m, model_every, estimates=controller_info(run.controller_name).estimates
-    )
+    log = run.new_log()
+    model_every = log.model_every
     kin, data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
     damping = np.array(arm.model.damping, dtype=float)
     mass, landing = _payload(scenario)

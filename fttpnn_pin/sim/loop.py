@@ -26,7 +26,6 @@ import numpy as np
 
 from .._version import __version__
 from ..control.base import Reference
-from ..control.registry import controller_info
 from ..errors import SimulationDiverged
 from ..model.arm import Arm
 from ..model.workspace import pinocchio_workspace_dynamics
@@ -35,7 +34,7 @@ from ..scenario.parts import Guard
 from .continuous import METHOD, python_continuous
 from .diagnosis import divergence_hint
 from .engine import control_spec, native_arm, select
-from .plant import Plant, with_tip_mass
+from .plant import Plant, joint_damping, with_tip_mass
 from .real_arm import RealArm
 from .recorder import Recorder
 from .results import Run
@@ -75,15 +74,10 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
         if module is not None:
             return _native_continuous(run, module, progress)
         log, info = python_continuous(run, progress)
-        damping = np.array(run.arm.model.damping, dtype=float)
         wall = info.pop("wall_time")
-        return LoopResult(
-            log,
-            damping if np.any(damping) else None,
-            _payload_step(run.scenario),
-            wall,
-            {"engine": "python", **info},
-        )
+        payload_step = _payload_step(run.scenario)
+        info = {"engine": "python", **info}
+        return LoopResult(log, joint_damping(run.arm), payload_step, wall, info)
     if module is not None:
         return _native_loop(run, module, progress)
     return _python_loop(run, progress)
@@ -91,53 +85,23 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
 
 def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None) -> LoopResult:
     """The compiled step loop, advanced a hundredth of the run at a time (for progress)."""
-    scenario, arm, ref = run.scenario, run.arm, run.reference
+    scenario, ref, real = run.scenario, run.reference, run.real
     timing, guard = scenario.timing, scenario.guard
     steps = timing.steps
-    model_every = max(1, round(timing.model_log_period / ref.control_period))
-    real = run.real
-    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=_estimates(run))
+    log = run.new_log()
     payload_step = _payload_step(scenario)
-    damping = np.array(arm.model.damping, dtype=float)
-    loop = module.Loop()
-    loop.steps, loop.dt, loop.substeps = steps, ref.control_period, timing.plant_substeps
-    loop.model_every = model_every
-    loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
-    loop.payload_step = payload_step
-    loop.damping = damping
-    loop.torque_limit, loop.rate_limit = real.torque_limit, real.rate_limit
-    loop.delay, loop.q_quantum = real.delay, real.q_quantum
-    plant_arm = dataclasses.replace(arm, model=real.plant)
-    heavier = (
-        native_arm(module, arm, with_tip_mass(plant_arm, scenario.payload.mass).model)
-        if payload_step >= 0
-        else None
-    )
-    model, state = log.model, log.state
+    loop = _native_settings(module, run, log)
+    loop.substeps, loop.payload_step = timing.plant_substeps, payload_step
+    loop.rate_limit, loop.delay, loop.q_quantum = real.rate_limit, real.delay, real.q_quantum
     stepper = module.SampledRun(
-        plant=native_arm(module, arm, real.plant),
-        nominal=native_arm(module, arm),
-        payload=heavier,
-        control=control_spec(module, run.controller_name, scenario, arm, real.torque_limit),
+        **_native_arms(module, run),
         loop=loop,
         xd=np.ascontiguousarray(ref.xd),
         dxd=np.ascontiguousarray(ref.dxd),
         ddxd=np.ascontiguousarray(ref.ddxd),
         beta=np.ascontiguousarray(ref.beta),
         beta_dot=np.ascontiguousarray(ref.beta_dot),
-        q=state["q"],
-        dq=state["dq"],
-        tau=state["tau"],
-        x=state["x"],
-        dx=state["dx"],
-        hx_true=model["Hx_true"],
-        cx_true=model["Cx_true"],
-        gx_true=model["gx_true"],
-        tau_cmd=state["tau_cmd"],
-        eps=log.eps,
-        hx_hat=model.get("Hx_hat"),
-        cx_hat=model.get("Cx_hat"),
-        gx_hat=model.get("gx_hat"),
+        **_native_buffers(log),
         q_noise=real.q_noise,
         dq_noise=real.dq_noise,
         disturbance=real.disturbance,
@@ -160,28 +124,17 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
     wall = time.perf_counter() - started
     if progress is not None:
         progress(1.0)
-    return LoopResult(
-        log, damping if np.any(damping) else None, payload_step, wall, {"engine": "compiled"}
-    )
+    return LoopResult(log, joint_damping(run.arm), payload_step, wall, {"engine": "compiled"})
 
 
 def _native_continuous(
     run: Prepared, module: ModuleType, progress: ProgressFn | None
 ) -> LoopResult:
     """The compiled continuous loop (one call: a continuous run takes a fraction of a second)."""
-    scenario, arm = run.scenario, run.arm
+    scenario = run.scenario
     timing, guard = scenario.timing, scenario.guard
-    steps = timing.steps
-    model_every = max(1, round(timing.model_log_period / timing.control_period))
-    real = run.real
-    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=_estimates(run))
-    damping = np.array(arm.model.damping, dtype=float)
-    loop = module.Loop()
-    loop.steps, loop.dt = steps, timing.control_period
-    loop.torque_limit = real.torque_limit
-    loop.model_every = model_every
-    loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
-    loop.damping = damping
+    log = run.new_log()
+    loop = _native_settings(module, run, log)
     tol = module.Tolerances()
     tol.rtol, tol.atol, tol.max_step = timing.rtol, timing.atol, timing.max_step
     reference = module.CircleFunnel()
@@ -196,36 +149,14 @@ def _native_continuous(
     reference.T, reference.beta0, reference.beta_inf = funnel.T, funnel.beta0, funnel.beta_inf
     reference.L1, reference.L2 = funnel.L1, funnel.L2
     payload = scenario.payload
-    plant_arm = dataclasses.replace(arm, model=real.plant)
-    heavier = (
-        native_arm(module, arm, with_tip_mass(plant_arm, payload.mass).model)
-        if payload.mass > 0
-        else None
-    )
-    model, state = log.model, log.state
     started = time.perf_counter()
     code, step, value, t_stop, accepted, rejected, evaluations = module.run_continuous(
-        plant=native_arm(module, arm, real.plant),
-        nominal=native_arm(module, arm),
-        payload=heavier,
+        **_native_arms(module, run),
         payload_time=payload.time if payload.mass > 0 else 0.0,
-        control=control_spec(module, run.controller_name, scenario, arm, real.torque_limit),
         reference=reference,
         loop=loop,
         tolerances=tol,
-        q=state["q"],
-        dq=state["dq"],
-        tau=state["tau"],
-        x=state["x"],
-        dx=state["dx"],
-        hx_true=model["Hx_true"],
-        cx_true=model["Cx_true"],
-        gx_true=model["gx_true"],
-        tau_cmd=state["tau_cmd"],
-        eps=log.eps,
-        hx_hat=model.get("Hx_hat"),
-        cx_hat=model.get("Cx_hat"),
-        gx_hat=model.get("gx_hat"),
+        **_native_buffers(log),
         q0=run.q0,
         dq0=run.dq0,
     )
@@ -236,7 +167,7 @@ def _native_continuous(
         progress(1.0)
     return LoopResult(
         log,
-        damping if np.any(damping) else None,
+        joint_damping(run.arm),
         _payload_step(scenario),
         wall,
         {
@@ -324,8 +255,8 @@ def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
     plant = Plant(
         dataclasses.replace(arm, model=real.plant), ref.control_period, timing.plant_substeps
     )
-    model_every = max(1, round(timing.model_log_period / ref.control_period))
-    log = Recorder(steps + 1, arm.n, arm.m, model_every, estimates=_estimates(run))
+    log = run.new_log()
+    model_every = log.model_every
     kin_data, sense_data, truth_data = arm.new_data(), arm.new_data(), arm.new_data()
     report_every = max(1, steps // 100)
     payload = scenario.payload
@@ -384,9 +315,51 @@ def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
     return LoopResult(log, plant.damping, payload_step, wall, {"engine": "python"})
 
 
-def _estimates(run: Prepared) -> bool:
-    """Whether the run's controller has networks whose estimates are logged."""
-    return controller_info(run.controller_name).estimates
+def _native_settings(module: ModuleType, run: Prepared, log: Recorder) -> Any:
+    """The compiled loop's settings both of its modes share."""
+    timing, guard, arm = run.scenario.timing, run.scenario.guard, run.arm
+    loop = module.Loop()
+    loop.steps, loop.dt = timing.steps, timing.control_period
+    loop.model_every = log.model_every
+    loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
+    loop.damping = np.array(arm.model.damping, dtype=float)
+    loop.torque_limit = run.real.torque_limit
+    return loop
+
+
+def _native_arms(module: ModuleType, run: Prepared) -> dict[str, Any]:
+    """The compiled arms (the plant, its payload-carrying twin, the controller's nominal
+    model) and the controller, as keyword arguments of both compiled modes."""
+    scenario, arm, real = run.scenario, run.arm, run.real
+    mass = scenario.payload.mass
+    plant_arm = dataclasses.replace(arm, model=real.plant)
+    heavier = native_arm(module, arm, with_tip_mass(plant_arm, mass).model) if mass > 0 else None
+    return {
+        "plant": native_arm(module, arm, real.plant),
+        "nominal": native_arm(module, arm),
+        "payload": heavier,
+        "control": control_spec(module, run.controller_name, scenario, arm, real.torque_limit),
+    }
+
+
+def _native_buffers(log: Recorder) -> dict[str, np.ndarray | None]:
+    """The log's arrays the compiled loop writes into, as keyword arguments."""
+    model, state = log.model, log.state
+    return {
+        "q": state["q"],
+        "dq": state["dq"],
+        "tau": state["tau"],
+        "x": state["x"],
+        "dx": state["dx"],
+        "hx_true": model["Hx_true"],
+        "cx_true": model["Cx_true"],
+        "gx_true": model["gx_true"],
+        "tau_cmd": state["tau_cmd"],
+        "eps": log.eps,
+        "hx_hat": model.get("Hx_hat"),
+        "cx_hat": model.get("Cx_hat"),
+        "gx_hat": model.get("gx_hat"),
+    }
 
 
 def finish(run: Prepared, looped: LoopResult) -> Run:

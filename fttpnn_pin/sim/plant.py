@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from ..model.arm import Arm
 
-__all__ = ["Plant", "rk4_step", "with_tip_mass"]
+__all__ = ["Plant", "joint_damping", "rk4_step", "with_tip_mass"]
 
 
 def _stage(
@@ -91,6 +91,13 @@ def with_tip_mass(arm: Arm, mass: float) -> Arm:
     return dataclasses.replace(arm, model=model)
 
 
+def joint_damping(arm: Arm) -> np.ndarray | None:
+    """The URDF's joint damping [N m s/rad], which the plant applies itself because ABA
+    ignores it; None when every joint has none."""
+    damping = np.array(arm.model.damping, dtype=float)
+    return damping if np.any(damping) else None
+
+
 class Plant:
     """The arm's forward dynamics over one control period.
 
@@ -105,8 +112,7 @@ class Plant:
         self.substeps = substeps
         self.h = control_period / substeps
         self._data = arm.new_data()
-        damping = np.array(arm.model.damping, dtype=float)
-        self.damping = damping if np.any(damping) else None
+        self.damping = joint_damping(arm)
 
     def add_tip_mass(self, mass: float) -> None:
         """From now on the plant carries ``mass`` [kg] more at the tip (``arm`` is replaced)."""

@@ -24,6 +24,7 @@ from ..scenario.core import Scenario
 from ..scenario.path_check import MIN_CONDITION, check_path
 from ..scenario.resolve import arm_for
 from .real_arm import RealArm, realise
+from .recorder import Recorder
 
 __all__ = [
     "Prepared",
@@ -65,7 +66,7 @@ def memory_needed(scenario: Scenario, arm: Arm) -> int:
     timing, n, m = scenario.timing, arm.n, arm.m
     rows = timing.steps + 1
     per_row = (3 + 3 * m) + (3 * n + 3 * m) + 3 * m
-    model_rows = rows // max(1, round(timing.model_log_period / timing.control_period)) + 1
+    model_rows = rows // timing.model_every + 1
     per_model_row = 2 * (2 * m * m + m)
     return 8 * (rows * per_row + model_rows * per_model_row)
 
@@ -171,6 +172,12 @@ class Prepared:
     q0: np.ndarray
     dq0: np.ndarray
     real: RealArm
+
+    def new_log(self) -> Recorder:
+        """The run's empty log: every control instant, the model every model_log_period."""
+        timing = self.scenario.timing
+        estimates = controller_info(self.controller_name).estimates
+        return Recorder(timing.steps + 1, self.arm.n, self.arm.m, timing.model_every, estimates)
 
 
 def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = None) -> Prepared:
