@@ -110,37 +110,26 @@ void SampledRun::plant_period(const Vec& tau, int64_t k) {
   if (loop_.disturbance != nullptr)
     for (int i = 0; i < n_; ++i) held[i] += loop_.disturbance[k * n_ + i];
   Vec a1, a2, a3, a4, q2, v2, q3, v3, q4, v4, stage;
-  for (int sub = 0; sub < loop_.substeps; ++sub) {
+  // ABA ignores the URDF's damping: each stage subtracts it from the held torque itself.
+  auto accel = [&](const Vec& q, const Vec& v, Vec& a) {
     if (damped) {
-      stage = held - loop_.damping.cwiseProduct(dq_);
-      arm->aba(q_, dq_, stage, a1);
+      stage = held - loop_.damping.cwiseProduct(v);
+      arm->aba(q, v, stage, a);
     } else {
-      arm->aba(q_, dq_, held, a1);
+      arm->aba(q, v, held, a);
     }
+  };
+  for (int sub = 0; sub < loop_.substeps; ++sub) {
+    accel(q_, dq_, a1);
     q2 = q_ + h2 * dq_;
     v2 = dq_ + h2 * a1;
-    if (damped) {
-      stage = held - loop_.damping.cwiseProduct(v2);
-      arm->aba(q2, v2, stage, a2);
-    } else {
-      arm->aba(q2, v2, held, a2);
-    }
+    accel(q2, v2, a2);
     q3 = q_ + h2 * v2;
     v3 = dq_ + h2 * a2;
-    if (damped) {
-      stage = held - loop_.damping.cwiseProduct(v3);
-      arm->aba(q3, v3, stage, a3);
-    } else {
-      arm->aba(q3, v3, held, a3);
-    }
+    accel(q3, v3, a3);
     q4 = q_ + h * v3;
     v4 = dq_ + h * a3;
-    if (damped) {
-      stage = held - loop_.damping.cwiseProduct(v4);
-      arm->aba(q4, v4, stage, a4);
-    } else {
-      arm->aba(q4, v4, held, a4);
-    }
+    accel(q4, v4, a4);
     q_ = q_ + h6 * (dq_ + 2.0 * (v2 + v3) + v4);
     dq_ = dq_ + h6 * (a1 + 2.0 * (a2 + a3) + a4);
   }
