@@ -114,38 +114,46 @@ void Controller::fttpnn_terms(const RefPoint& ref, const Measured& s, const doub
   }
 }
 
+void Controller::fttpnn_torque(const Measured& s, Vec& tau) const {
+  for (int jnt = 0; jnt < n_; ++jnt) {
+    double acc = 0.0;
+    for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
+    tau[jnt] = acc;
+  }
+}
+
+void Controller::add_adaptation(double* weights, double scale) const {
+  const int l = nodes_;
+  double* theta = weights;
+  double* n_w = weights + m_ * m_ * l;
+  double* m_w = weights + 2 * m_ * m_ * l;
+  for (int k = 0; k < m_; ++k) {
+    const double rk = r_[k] * scale;  // exact for scale 1
+    for (int j = 0; j < m_; ++j) {
+      const double fa = spec_.A * rk * ddxr_[j];
+      const double fb = spec_.B * rk * dxr_[j];
+      for (int q = 0; q < l; ++q) {
+        theta[(k * m_ + j) * l + q] += fa * s_phi_[q];
+        n_w[(k * m_ + j) * l + q] += fb * s_big_[q];
+      }
+    }
+    const double fc = spec_.C * rk;
+    for (int q = 0; q < l; ++q) m_w[k * l + q] += fc * s_phi_[q];
+  }
+}
+
 void Controller::sampled(const RefPoint& ref, const Measured& s, double dt, Vec& tau) {
   tau.resize(n_);
   switch (spec_.kind) {
     case Kind::Fttpnn: {
       fttpnn_terms(ref, s, state_.data());
-      for (int jnt = 0; jnt < n_; ++jnt) {
-        double acc = 0.0;
-        for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
-        tau[jnt] = acc;
-      }
+      fttpnn_torque(s, tau);
       if (saturated(tau)) return;  // fttpnn_aw: no learning while the actuator saturates
-      const int l = nodes_;
-      double* theta = state_.data();
-      double* n_w = theta + m_ * m_ * l;
-      double* m_w = theta + 2 * m_ * m_ * l;
       if (spec_.leakage != 0.0) {
         const double keep = 1.0 - spec_.leakage * dt;
         for (double& w : state_) w *= keep;
       }
-      for (int k = 0; k < m_; ++k) {  // one explicit-Euler step of (42)-(44)
-        const double rk = r_[k] * dt;
-        for (int j = 0; j < m_; ++j) {
-          const double fa = spec_.A * rk * ddxr_[j];
-          const double fb = spec_.B * rk * dxr_[j];
-          for (int q = 0; q < l; ++q) {
-            theta[(k * m_ + j) * l + q] += fa * s_phi_[q];
-            n_w[(k * m_ + j) * l + q] += fb * s_big_[q];
-          }
-        }
-        const double fc = spec_.C * rk;
-        for (int q = 0; q < l; ++q) m_w[k * l + q] += fc * s_phi_[q];
-      }
+      add_adaptation(state_.data(), dt);  // one explicit-Euler step of (42)-(44)
       return;
     }
     case Kind::Pid: {
@@ -169,31 +177,12 @@ void Controller::continuous(const RefPoint& ref, const Measured& s, const double
   switch (spec_.kind) {
     case Kind::Fttpnn: {
       fttpnn_terms(ref, s, state);
-      for (int jnt = 0; jnt < n_; ++jnt) {
-        double acc = 0.0;
-        for (int k = 0; k < m_; ++k) acc += s.J(k, jnt) * tau_x_[k];
-        tau[jnt] = acc;
-      }
+      fttpnn_torque(s, tau);
       if (dstate == nullptr) return;
-      const int l = nodes_;
       const int size = static_cast<int>(state_.size());
       for (int i = 0; i < size; ++i) dstate[i] = -spec_.leakage * state[i];
       if (saturated(tau)) return;  // fttpnn_aw: only the leakage acts while saturated
-      double* theta = dstate;
-      double* n_w = dstate + m_ * m_ * l;
-      double* m_w = dstate + 2 * m_ * m_ * l;
-      for (int k = 0; k < m_; ++k) {  // (42)-(44)
-        for (int j = 0; j < m_; ++j) {
-          const double fa = spec_.A * r_[k] * ddxr_[j];
-          const double fb = spec_.B * r_[k] * dxr_[j];
-          for (int q = 0; q < l; ++q) {
-            theta[(k * m_ + j) * l + q] += fa * s_phi_[q];
-            n_w[(k * m_ + j) * l + q] += fb * s_big_[q];
-          }
-        }
-        const double fc = spec_.C * r_[k];
-        for (int q = 0; q < l; ++q) m_w[k * l + q] += fc * s_phi_[q];
-      }
+      add_adaptation(dstate, 1.0);  // (42)-(44)
       return;
     }
     case Kind::Pid: {

@@ -77,6 +77,11 @@ class Controller {
   void fttpnn_terms(const RefPoint& ref, const Measured& s, const double* weights);
   void basis(const double* inputs, int size, std::vector<double>& out) const;
   bool saturated(const Vec& tau) const;
+  // FTTP-NN's joint torque J^T tau_x (53), tau_x from fttpnn_terms.
+  void fttpnn_torque(const Measured& s, Vec& tau) const;
+  // Adds scale times the laws (42)-(44) to the weights (Theta, N, M laid out as state_):
+  // scale dt is one explicit-Euler step, 1 the rates themselves.
+  void add_adaptation(double* weights, double scale) const;
 
   ControlSpec spec_;
   int n_, m_, nodes_;
