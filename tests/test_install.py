@@ -29,24 +29,26 @@ def _files(folder: Path) -> set[str]:
     return {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
 
 
-def _pip(venv_python: Path, *args: str) -> None:
+def _pip(venv_python: Path, *args: str, env: dict[str, str] | None = None) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(venv_python), "install", "--quiet",
          "--no-deps", *args],
-        capture_output=True, text=True, timeout=900,
+        env=env, capture_output=True, text=True, timeout=900,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
-def test_non_editable_then_editable_install(tmp_path: Path) -> None:
+def _fresh_venv(tmp_path: Path) -> tuple[Path, Path, Path, Path]:
+    """A copy of the source, an empty venv that sees this environment's dependencies, and a
+    folder elsewhere to run from: (src, venv, its site-packages, elsewhere)."""
     src, venv, elsewhere = tmp_path / "src", tmp_path / "venv", tmp_path / "elsewhere"
     shutil.copytree(REPO, src, symlinks=True, ignore=SKIP)  # keeps data/ as a symlink
     elsewhere.mkdir()
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
-    python = venv / "bin" / "python"
     site = Path(
         subprocess.run(
-            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            [venv / "bin" / "python", "-c",
+             "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
             check=True, capture_output=True, text=True,
         ).stdout.strip()
     )  # fmt: skip
@@ -54,6 +56,12 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
     # the dependencies' own .pth hooks too (pinocchio lives under cmeel.prefix), not ours
     hooks = [p.read_text() for p in sorted(deps.glob("*.pth")) if "fttpnn" not in p.name]
     (site / "deps.pth").write_text("\n".join([str(deps), *hooks]) + "\n")
+    return src, venv, site, elsewhere
+
+
+def test_non_editable_then_editable_install(tmp_path: Path) -> None:
+    src, venv, site, elsewhere = _fresh_venv(tmp_path)
+    python = venv / "bin" / "python"
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     command = venv / "bin" / "fttpnn-pin"
     simulate = [str(command), "simulate", "--duration", "0.01"]
@@ -98,27 +106,10 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
 def test_without_a_compiler_the_package_installs_and_runs_slower(tmp_path: Path) -> None:
     """The engine cannot be built (no working C++ compiler): the build falls back to a
     pure-Python wheel, which installs and runs the reference loop, and says so once."""
-    src, venv, elsewhere = tmp_path / "src", tmp_path / "venv", tmp_path / "elsewhere"
-    shutil.copytree(REPO, src, symlinks=True, ignore=SKIP)
-    elsewhere.mkdir()
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
+    src, venv, site, elsewhere = _fresh_venv(tmp_path)
     python = venv / "bin" / "python"
-    site = Path(
-        subprocess.run(
-            [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-            check=True, capture_output=True, text=True,
-        ).stdout.strip()
-    )  # fmt: skip
-    deps = Path(sysconfig.get_paths()["purelib"])
-    hooks = [p.read_text() for p in sorted(deps.glob("*.pth")) if "fttpnn" not in p.name]
-    (site / "deps.pth").write_text("\n".join([str(deps), *hooks]) + "\n")
     broken = {**os.environ, "CMAKE_ARGS": "-DCMAKE_CXX_COMPILER=/bin/false"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps",
-         str(src)],
-        env=broken, capture_output=True, text=True, timeout=900,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    _pip(python, str(src), env=broken)
     assert not list((site / "fttpnn_pin" / "sim").glob("native*")), "the engine was built"
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "FTTPNN_PIN_ENGINE")}
     run = subprocess.run(
