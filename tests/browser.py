@@ -117,19 +117,25 @@ def render_until(
     png: Path,
     done: Callable[[np.ndarray], bool],
     budgets_ms: Sequence[int] = (3000, 6000, 12000, 24000, 48000),
+    net_log: Path | None = None,
 ) -> np.ndarray:
-    """Render a live page (real time) with longer and longer waits until ``done(shot)``.
+    """Render a page in real time with longer and longer waits until ``done(shot)``.
 
     A live page must start Chromium, load the viewer, connect and receive the scene: how long
     that takes depends on the machine's load, so the test waits for the condition (up to
-    the sum of ``budgets_ms``, about 90 s), not for a fixed real-time window.
+    the sum of ``budgets_ms``, about 90 s), not for a fixed real-time window. The same holds
+    for a page of many megabytes (embedded meshes), under whose parsing Chromium's virtual
+    time was seen to hang in about 2 of 5 renders (real time: 5 of 5 in 4-5 s).
+
+    Args:
+        net_log: each attempt writes Chromium's net log here (the last attempt's stays).
 
     Returns:
         the first screenshot for which ``done`` holds, else the last one taken.
     """
     shot = np.zeros((1, 1, 3))
     for budget in budgets_ms:
-        shot = render(page, png, budget, virtual_time=False)
+        shot = render(page, png, budget, net_log=net_log, virtual_time=False)
         if done(shot):
             break
     return shot

@@ -122,7 +122,12 @@ def test_a_page_with_shared_meshes_draws_every_link(tmp_path: Path) -> None:
     page = tmp_path / "asr.html"
     replay.write_html_replay(synthetic_run(duration=2.0, period=0.01, urdf=urdf), page)
     assert "var fttpnnMeshes = " in page.read_text()
-    shot = render(page, tmp_path / "asr.png", 3000, net_log=tmp_path / "net.json")
+
+    def drawn(shot: np.ndarray) -> bool:
+        return bool(foreground_mask(shot).mean() >= 0.02)
+
+    # real time: Chromium's virtual time hangs at random under a page of this size
+    shot = render_until(page, tmp_path / "asr.png", drawn, net_log=tmp_path / "net.json")
     assert page_requests(tmp_path / "net.json") == []
     assert_drawn(foreground_mask(shot), min_fraction=0.02, what="the meshes")
 
