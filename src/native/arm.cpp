@@ -7,6 +7,8 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
+// exp3 and log3 (pinocchio/spatial/explog.hpp before Pinocchio 4, which moved it here)
+#include <pinocchio/spatial.hpp>
 
 #include <Eigen/LU>
 
@@ -55,10 +57,11 @@ struct Arm::Impl {
   PinData data;
   pin::FrameIndex tip = 0;
   std::vector<int> rows;
+  bool pose = false;
   Matrix6x J6, Jdot6;
   Eigen::VectorXd qd, vd, td;  // Pinocchio's own vector type, for its calls
 
-  explicit Impl(const ArmSpec& spec) : rows(spec.rows) {
+  explicit Impl(const ArmSpec& spec) : rows(spec.rows), pose(spec.pose) {
     int index = 0;
     for (const JointSpec& j : spec.joints) {
       ++index;
@@ -99,9 +102,14 @@ struct Arm::Impl {
   }
 };
 
-Arm::Arm(const ArmSpec& spec) : impl_(std::make_unique<Impl>(spec)), rows_(spec.rows) {
+Arm::Arm(const ArmSpec& spec)
+    : impl_(std::make_unique<Impl>(spec)), rows_(spec.rows), pose_(spec.pose) {
   n_ = impl_->model.nv;
   if (n_ > kMaxDof) throw std::invalid_argument("too many joints for the engine");
+  if (pose_ && rows_.size() != 3)
+    throw std::invalid_argument("the pose task needs the position rows 0, 1, 2");
+  for (int r : rows_)
+    if (r < 0 || r > 2) throw std::invalid_argument("workspace rows are world axes 0, 1, 2");
 }
 Arm::~Arm() = default;
 Arm::Arm(Arm&&) noexcept = default;
@@ -117,18 +125,40 @@ void Arm::kinematics(const Vec& q, const Vec& dq, Vec& x, Vec& dx, Mat& J, Mat& 
   s.Jdot6.setZero();
   pin::getFrameJacobian(s.model, s.data, s.tip, pin::LOCAL_WORLD_ALIGNED, s.J6);
   pin::getFrameJacobianTimeVariation(s.model, s.data, s.tip, pin::LOCAL_WORLD_ALIGNED, s.Jdot6);
-  const int m = static_cast<int>(s.rows.size());
-  x.resize(m);
-  dx.resize(m);
-  J.resize(m, n_);
-  Jdot.resize(m, n_);
   const auto& position = s.data.oMf[s.tip].translation();
-  for (int i = 0; i < m; ++i) {
-    x[i] = position[s.rows[i]];
-    J.row(i) = s.J6.row(s.rows[i]);
-    Jdot.row(i) = s.Jdot6.row(s.rows[i]);
+  if (s.pose) {  // linear then angular rows; the rotation vector only for the log and e
+    x.resize(6);
+    x.head<3>() = position;
+    x.tail<3>() = pin::log3(s.data.oMf[s.tip].rotation());
+    J = s.J6;
+    Jdot = s.Jdot6;
+  } else {
+    const int m = static_cast<int>(s.rows.size());
+    x.resize(m);
+    J.resize(m, n_);
+    Jdot.resize(m, n_);
+    for (int i = 0; i < m; ++i) {
+      x[i] = position[s.rows[i]];
+      J.row(i) = s.J6.row(s.rows[i]);
+      Jdot.row(i) = s.Jdot6.row(s.rows[i]);
+    }
   }
+  dx.resize(J.rows());
   dx.noalias() = J * dq;
+}
+
+void Arm::task_error(const double* xd, const Vec& x, Vec& e) const {
+  const int m = this->m();
+  e.resize(m);
+  const int linear = pose_ ? 3 : m;
+  for (int i = 0; i < linear; ++i) e[i] = xd[i] - x[i];
+  if (!pose_) return;
+  // The rotation taking the measured orientation to the desired one, in the world frame:
+  // log3(R_d R^T), with both rebuilt from their rotation vectors as the Python side does.
+  const Mat3 Rd = pin::exp3(Vec3(xd[3], xd[4], xd[5]));
+  const Mat3 R = pin::exp3(Vec3(x[3], x[4], x[5]));
+  const Mat3 Re = Rd * R.transpose();
+  e.tail<3>() = pin::log3(Re);
 }
 
 void Arm::aba(const Vec& q, const Vec& dq, const Vec& tau, Vec& ddq) {
@@ -152,18 +182,33 @@ void Arm::joint_dynamics(const Vec& q, const Vec& dq, Mat& H, Mat& C, Vec& g) {
 
 void workspace_dynamics(const Mat& H, const Mat& C, const Vec& g, const Mat& J,
                         const Mat& Jdot, Mat& Hx, Mat& Cx, Vec& gx) {
-  // As fttpnn_pin.model.workspace.workspace_dynamics: two solves with J^T.
-  const int n = static_cast<int>(J.rows());
-  Eigen::PartialPivLU<Mat> jt(J.transpose());
-  Mat first(n, 3 * n + 1);
-  first << H.transpose(), C.transpose(), Jdot.transpose(), g;
-  first = jt.solve(first);
-  Mat second(n, 2 * n);
-  second << first.leftCols(n).transpose(), first.middleCols(n, n).transpose();
-  second = jt.solve(second);
-  Hx = second.leftCols(n);
-  Cx = second.rightCols(n) - Hx * first.middleCols(2 * n, n).transpose();
-  gx = first.col(3 * n);
+  const int m = static_cast<int>(J.rows()), n = static_cast<int>(J.cols());
+  if (m == n) {
+    // As fttpnn_pin.model.workspace.workspace_dynamics: two solves with J^T (wider than a
+    // Mat: 3 n + 1 right-hand sides).
+    using Wide = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxDof,
+                               3 * kMaxDof + 1>;
+    Eigen::PartialPivLU<Mat> jt(J.transpose());
+    Wide first(n, 3 * n + 1);
+    first << H.transpose(), C.transpose(), Jdot.transpose(), g;
+    first = jt.solve(first);
+    Wide second(n, 2 * n);
+    second << first.leftCols(n).transpose(), first.middleCols(n, n).transpose();
+    second = jt.solve(second);
+    Hx = second.leftCols(n);
+    Cx = second.rightCols(n) - Hx * first.middleCols(2 * n, n).transpose();
+    gx = first.col(3 * n);
+    return;
+  }
+  // n > m: the dynamics the task coordinates see, with the null-space motion free.
+  Eigen::PartialPivLU<Mat> h(H);
+  const Mat hinv_jt = h.solve(J.transpose());  // H^-1 J^T (n x m)
+  const Mat hinv_c = h.solve(C);               // H^-1 C
+  const Mat lam = (J * hinv_jt).partialPivLu().inverse();
+  const Mat jbar = hinv_jt * lam;  // the dynamically consistent pseudo-inverse of J
+  Hx = lam;
+  Cx = lam * (J * hinv_c - Jdot) * jbar;
+  gx = jbar.transpose() * g;
 }
 
 }  // namespace fttpnn

@@ -6,6 +6,11 @@
 // collection that holds the 1-DOF revolute joints the package accepts: the same algorithms,
 // a fraction of the instantiations. tests/test_native.py pins every call to pin.* on random
 // states.
+//
+// Whole arms (issue 20): up to kMaxDof joints, and a task of m <= kMaxTask = 6
+// coordinates: "planar"/"position" rows of the tip position, or the "pose" (position and
+// orientation, m = 6). n > m is a redundant arm; the laws then use pseudo-inverses and a
+// null-space posture term (control.hpp).
 #pragma once
 
 #include <Eigen/Core>
@@ -15,7 +20,10 @@
 
 namespace fttpnn {
 
-constexpr int kMaxDof = 6;
+// Fixed-capacity storage (no heap in the step loop): every vector and matrix of the engine is
+// at most kMaxDof long or square, the task (m <= kMaxTask <= kMaxDof) included.
+constexpr int kMaxDof = 7;
+constexpr int kMaxTask = 6;
 using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxDof, 1>;
 using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxDof, kMaxDof>;
 using Vec3 = Eigen::Vector3d;
@@ -41,6 +49,9 @@ struct ArmSpec {
   Vec3 tip_translation = Vec3::Zero();
   Vec3 gravity = Vec3(0.0, 0.0, -9.81);
   std::vector<int> rows;  // world axes (0 x, 1 y, 2 z) forming the workspace coordinates
+  // The pose task: x = [p; log3(R)] and all six rows of the frame Jacobian (rows are then
+  // the position rows 0, 1, 2).
+  bool pose = false;
 };
 
 class Arm {
@@ -51,11 +62,17 @@ class Arm {
   Arm& operator=(Arm&&) noexcept;
 
   int n() const { return n_; }
-  int m() const { return static_cast<int>(rows_.size()); }
+  int m() const { return pose_ ? 6 : static_cast<int>(rows_.size()); }
+  bool pose() const { return pose_; }
 
   // Tip position, velocity, Jacobian and its time variation in the workspace rows, as
-  // fttpnn_pin.model.arm.Arm.kinematics (LOCAL_WORLD_ALIGNED).
+  // fttpnn_pin.model.arm.Arm.kinematics (LOCAL_WORLD_ALIGNED); for the pose task
+  // x = [p; log3(R)], J = J6, Jdot = Jdot6, dx = J dq = [v; omega].
   void kinematics(const Vec& q, const Vec& dq, Vec& x, Vec& dx, Mat& J, Mat& Jdot);
+  // The task error e (m) of the reference xd (m) at x, as Arm.task_error: xd - x, and for
+  // the pose's rotational rows the world-frame axis-angle log3(exp3(xd_rot) exp3(x_rot)^T)
+  // (its rate is omega_d - omega, exact at e = 0: the spec's documented choice).
+  void task_error(const double* xd, const Vec& x, Vec& e) const;
   // Joint accelerations under joint torques: pinocchio::aba.
   void aba(const Vec& q, const Vec& dq, const Vec& tau, Vec& ddq);
   // The true H (symmetrised crba), C (dH = C + C^T) and g, as Arm.joint_dynamics.
@@ -66,9 +83,13 @@ class Arm {
   std::unique_ptr<Impl> impl_;
   int n_ = 0;
   std::vector<int> rows_;
+  bool pose_ = false;
 };
 
-// Hx, Cx, gx of eqs. (51)-(53) from joint-space H, C, g and the square J, Jdot.
+// The true workspace Hx, Cx, gx from joint-space H, C, g and J, Jdot (m x n): eqs. (51)-(53)
+// for a square J; for n > m the operational-space form Lam = (J H^-1 J^T)^-1,
+// Jbar = H^-1 J^T Lam, Hx = Lam, Cx = Lam (J H^-1 C - Jdot) Jbar, gx = Jbar^T g (which is
+// (51)-(53) again when n == m).
 void workspace_dynamics(const Mat& H, const Mat& C, const Vec& g, const Mat& J,
                         const Mat& Jdot, Mat& Hx, Mat& Cx, Vec& gx);
 

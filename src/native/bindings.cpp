@@ -7,11 +7,13 @@
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
+#include <nanobind/stl/variant.h>
 #include <nanobind/stl/vector.h>
 
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <variant>
 
 #include "arm.hpp"
 #include "control.hpp"
@@ -28,8 +30,26 @@ using MatX = Eigen::MatrixXd;
 
 namespace {
 
-Vec to_vec(const VecX& v) { return Vec(v); }
-Mat to_mat(const MatX& a) { return Mat(a); }
+// The engine's types have a fixed capacity (arm.hpp): a larger array is refused here rather
+// than written past it.
+Vec to_vec(const VecX& v) {
+  if (v.size() > kMaxDof) throw std::invalid_argument("engine: a vector longer than kMaxDof");
+  return Vec(v);
+}
+Mat to_mat(const MatX& a) {
+  if (a.rows() > kMaxDof || a.cols() > kMaxDof)
+    throw std::invalid_argument("engine: a matrix larger than kMaxDof");
+  return Mat(a);
+}
+
+// A controller call's funnel bound: one value for every coordinate, or one per coordinate.
+std::vector<double> per_coordinate(const std::variant<double, VecX>& b, size_t m) {
+  if (std::holds_alternative<double>(b)) return std::vector<double>(m, std::get<double>(b));
+  const VecX& v = std::get<VecX>(b);
+  if (static_cast<size_t>(v.size()) != m)
+    throw std::invalid_argument("engine: beta needs one value per task coordinate");
+  return std::vector<double>(v.data(), v.data() + v.size());
+}
 
 double* rows_of(const Optional& a, int64_t rows, int64_t width, const char* name) {
   if (!a) return nullptr;
@@ -42,6 +62,7 @@ double* rows_of(const Optional& a, int64_t rows, int64_t width, const char* name
 
 struct GridArrays {
   Array xd, dxd, ddxd, beta, beta_dot;
+  Optional beta_rot, beta_rot_dot;
 };
 
 struct OutputArrays {
@@ -103,12 +124,22 @@ NB_MODULE(native, mod) {
       .def_rw("tip_rotation", &ArmSpec::tip_rotation)
       .def_rw("tip_translation", &ArmSpec::tip_translation)
       .def_rw("gravity", &ArmSpec::gravity)
-      .def_rw("rows", &ArmSpec::rows);
+      .def_rw("rows", &ArmSpec::rows)
+      .def_rw("pose", &ArmSpec::pose);
 
   nb::class_<Arm>(mod, "Arm")
       .def(nb::init<const ArmSpec&>())
       .def_prop_ro("n", &Arm::n)
       .def_prop_ro("m", &Arm::m)
+      .def_prop_ro("pose", &Arm::pose)
+      .def("task_error",
+           [](const Arm& a, const VecX& xd, const VecX& x) {
+             if (xd.size() != a.m() || x.size() != a.m())
+               throw std::invalid_argument("engine: xd and x need the task's m coordinates");
+             Vec e;
+             a.task_error(xd.data(), to_vec(x), e);
+             return VecX(e);
+           })
       .def("kinematics",
            [](Arm& a, const VecX& q, const VecX& dq) {
              Vec x, dx;
@@ -164,7 +195,11 @@ NB_MODULE(native, mod) {
       .def_rw("ki", &ControlSpec::ki)
       .def_rw("kd", &ControlSpec::kd)
       .def_rw("damping", &ControlSpec::damping)
-      .def_rw("freeze_limit", &ControlSpec::freeze_limit);
+      .def_rw("freeze_limit", &ControlSpec::freeze_limit)
+      .def_rw("nullspace_kp", &ControlSpec::nullspace_kp)
+      .def_rw("nullspace_kd", &ControlSpec::nullspace_kd)
+      .def_rw("nullspace_damping", &ControlSpec::nullspace_damping)
+      .def_rw("posture", &ControlSpec::posture);
 
   nb::class_<Controller>(mod, "Controller")
       .def(
@@ -181,25 +216,41 @@ NB_MODULE(native, mod) {
              c.set_state(s.data());
            })
       .def("sampled",
-           [](Controller& c, const VecX& xd, const VecX& dxd, const VecX& ddxd, double beta,
-              double beta_dot, const VecX& q, const VecX& dq, const VecX& x, const VecX& dx,
-              const MatX& J, const MatX& Jdot, double dt) {
+           [](Controller& c, const VecX& xd, const VecX& dxd, const VecX& ddxd,
+              const std::variant<double, VecX>& beta, const std::variant<double, VecX>& beta_dot,
+              const VecX& q, const VecX& dq, const VecX& x, const VecX& dx, const MatX& J,
+              const MatX& Jdot, double dt) {
              Vec qq = to_vec(q), vv = to_vec(dq), xx = to_vec(x), dd = to_vec(dx), tau;
              Mat jj = to_mat(J), jd = to_mat(Jdot);
-             c.sampled(RefPoint{xd.data(), dxd.data(), ddxd.data(), beta, beta_dot},
+             const size_t m = static_cast<size_t>(xd.size());
+             const std::vector<double> b = per_coordinate(beta, m);
+             const std::vector<double> bd = per_coordinate(beta_dot, m);
+             c.sampled(RefPoint{xd.data(), dxd.data(), ddxd.data(), b.data(), bd.data()},
                        Measured{qq, vv, xx, dd, jj, jd}, dt, tau);
              return VecX(tau);
            })
       .def("continuous",
-           [](Controller& c, const VecX& xd, const VecX& dxd, const VecX& ddxd, double beta,
-              double beta_dot, const VecX& q, const VecX& dq, const VecX& x, const VecX& dx,
-              const MatX& J, const MatX& Jdot, const std::vector<double>& state) {
+           [](Controller& c, const VecX& xd, const VecX& dxd, const VecX& ddxd,
+              const std::variant<double, VecX>& beta, const std::variant<double, VecX>& beta_dot,
+              const VecX& q, const VecX& dq, const VecX& x, const VecX& dx, const MatX& J,
+              const MatX& Jdot, const std::vector<double>& state) {
              Vec qq = to_vec(q), vv = to_vec(dq), xx = to_vec(x), dd = to_vec(dx), tau;
              Mat jj = to_mat(J), jd = to_mat(Jdot);
+             const size_t m = static_cast<size_t>(xd.size());
+             const std::vector<double> b = per_coordinate(beta, m);
+             const std::vector<double> bd = per_coordinate(beta_dot, m);
              std::vector<double> dstate(state.size(), 0.0);
-             c.continuous(RefPoint{xd.data(), dxd.data(), ddxd.data(), beta, beta_dot},
+             c.continuous(RefPoint{xd.data(), dxd.data(), ddxd.data(), b.data(), bd.data()},
                           Measured{qq, vv, xx, dd, jj, jd}, state.data(), tau, dstate.data());
              return std::make_tuple(VecX(tau), dstate);
+           })
+      .def("nullspace",
+           [](const Controller& c, const VecX& q, const VecX& dq, const MatX& J) {
+             // the term alone (the Measured's x, dx, Jdot are not read)
+             Vec qq = to_vec(q), vv = to_vec(dq), tau = Vec::Zero(q.size()), none;
+             Mat jj = to_mat(J), empty;
+             c.nullspace(Measured{qq, vv, none, none, jj, empty}, tau);
+             return VecX(tau);
            })
       .def_prop_ro("eps", [](const Controller& c) { return VecX(c.eps()); })
       .def_prop_ro("estimates", [](const Controller& c) {
@@ -274,15 +325,16 @@ NB_MODULE(native, mod) {
           "__init__",
           [](PySampledRun* self, Arm* plant, Arm* nominal, Arm* payload,
              const ControlSpec& control, const Loop& loop, Array xd, Array dxd, Array ddxd,
-             Array beta, Array beta_dot, Array q, Array dq, Array tau, Array x, Array dx,
-             Array hx_true, Array cx_true, Array gx_true, Optional tau_cmd, Optional eps,
-             Optional hx_hat, Optional cx_hat, Optional gx_hat, Optional q_noise,
-             Optional dq_noise, Optional disturbance, const VecX& q0, const VecX& dq0) {
+             Array beta, Array beta_dot, Optional beta_rot, Optional beta_rot_dot, Array q,
+             Array dq, Array tau, Array x, Array dx, Array hx_true, Array cx_true,
+             Array gx_true, Optional tau_cmd, Optional eps, Optional hx_hat, Optional cx_hat,
+             Optional gx_hat, Optional q_noise, Optional dq_noise, Optional disturbance,
+             const VecX& q0, const VecX& dq0) {
             new (self) PySampledRun();
             const int n = nominal->n(), m = nominal->m();
             const int64_t rows = loop.steps + 1;
             const int64_t model_rows = (rows - 1) / loop.model_every + 1;
-            self->grid = GridArrays{xd, dxd, ddxd, beta, beta_dot};
+            self->grid = GridArrays{xd, dxd, ddxd, beta, beta_dot, beta_rot, beta_rot_dot};
             self->out = OutputArrays{q, dq, tau, x, dx, hx_true, cx_true, gx_true, tau_cmd, eps,
                                      hx_hat, cx_hat, gx_hat};
             self->q_noise = q_noise;
@@ -290,7 +342,9 @@ NB_MODULE(native, mod) {
             self->disturbance = disturbance;
             GridReference ref{rows_of(xd, rows, m, "xd"), rows_of(dxd, rows, m, "dxd"),
                               rows_of(ddxd, rows, m, "ddxd"), rows_of(beta, rows, 1, "beta"),
-                              rows_of(beta_dot, rows, 1, "beta_dot")};
+                              rows_of(beta_dot, rows, 1, "beta_dot"),
+                              rows_of(beta_rot, rows, 1, "beta_rot"),
+                              rows_of(beta_rot_dot, rows, 1, "beta_rot_dot")};
             Loop l = loop;
             l.q_noise = rows_of(q_noise, rows, n, "q_noise");
             l.dq_noise = rows_of(dq_noise, rows, n, "dq_noise");
@@ -300,7 +354,8 @@ NB_MODULE(native, mod) {
                 outputs(self->out, rows, model_rows, n, m), to_vec(q0), to_vec(dq0));
           },
           "plant"_a, "nominal"_a, "payload"_a.none(), "control"_a, "loop"_a, "xd"_a, "dxd"_a,
-          "ddxd"_a, "beta"_a, "beta_dot"_a, "q"_a, "dq"_a, "tau"_a, "x"_a, "dx"_a, "hx_true"_a,
+          "ddxd"_a, "beta"_a, "beta_dot"_a, "beta_rot"_a.none(),
+          "beta_rot_dot"_a.none(), "q"_a, "dq"_a, "tau"_a, "x"_a, "dx"_a, "hx_true"_a,
           "cx_true"_a, "gx_true"_a, "tau_cmd"_a.none(), "eps"_a.none(), "hx_hat"_a.none(),
           "cx_hat"_a.none(), "gx_hat"_a.none(), "q_noise"_a.none(), "dq_noise"_a.none(),
           "disturbance"_a.none(), "q0"_a, "dq0"_a, nb::keep_alive<1, 2>(),

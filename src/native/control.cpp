@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace fttpnn {
 
@@ -19,6 +20,8 @@ Controller::Controller(const ControlSpec& spec, int n, int m, Arm* nominal)
       m_(m),
       nodes_(static_cast<int>(spec.centres.size())),
       nominal_(nominal),
+      e_(Vec::Zero(m)),
+      de_(Vec::Zero(m)),
       eps_(Vec::Zero(m)),
       dxr_(m),
       ddxr_(m),
@@ -27,6 +30,12 @@ Controller::Controller(const ControlSpec& spec, int n, int m, Arm* nominal)
       gx_(Vec::Zero(m)),
       hx_(Mat::Zero(m, m)),
       cx_(Mat::Zero(m, m)) {
+  // A pose's error needs the arm's exp3/log3; positions need no arm (and CTC always one).
+  if (nominal == nullptr && (m > 3 || spec.kind == Kind::Ctc))
+    throw std::invalid_argument("engine: this controller needs the nominal arm");
+  if (n > m && (spec.nullspace_kp != 0.0 || spec.nullspace_kd != 0.0) &&
+      static_cast<int>(spec.posture.size()) != n)
+    throw std::invalid_argument("engine: the null-space posture needs n angles");
   if (spec.kind == Kind::Fttpnn) {
     state_.assign(static_cast<size_t>(2 * m * m * nodes_ + m * nodes_), 0.0);  // zero (Sec. 4)
     s_phi_.resize(nodes_);
@@ -61,19 +70,30 @@ void Controller::basis(const double* inputs, int size, std::vector<double>& out)
   }
 }
 
+void Controller::errors(const RefPoint& ref, const Measured& s) {
+  if (nominal_ != nullptr) {
+    nominal_->task_error(ref.xd, s.x, e_);
+  } else {
+    for (int i = 0; i < m_; ++i) e_[i] = ref.xd[i] - s.x[i];
+  }
+  for (int i = 0; i < m_; ++i) de_[i] = ref.dxd[i] - s.dx[i];
+}
+
 void Controller::fttpnn_terms(const RefPoint& ref, const Measured& s, const double* weights) {
   const double lam = spec_.Lambda, a = spec_.funnel_a, c = spec_.funnel_c;
   const double zmax = 0.5 * M_PI - std::atan(1.0 / spec_.eps_limit);
+  errors(ref, s);
   for (int i = 0; i < m_; ++i) {
-    const double e = ref.xd[i] - s.x[i];
-    const double de = ref.dxd[i] - s.dx[i];
+    const double e = e_[i];
+    const double de = de_[i];
     double eps, deps;
-    if (spec_.transform) {  // (17)-(19) and its rate, as fttpnn_pin.control.funnel
-      const double z = e / ref.beta;
+    if (spec_.transform) {  // (17)-(19) and its rate, coordinate by coordinate
+      const double beta = ref.beta[i];
+      const double z = e / beta;
       double arg = (z - c) / a;
       arg = std::min(std::max(arg, -zmax), zmax);
       eps = std::tan(arg);
-      deps = (1.0 + eps * eps) / a * (de - z * ref.beta_dot) / ref.beta;
+      deps = (1.0 + eps * eps) / a * (de - z * ref.beta_dot[i]) / beta;
     } else {
       eps = e;
       deps = de;
@@ -157,10 +177,10 @@ void Controller::sampled(const RefPoint& ref, const Measured& s, double dt, Vec&
       return;
     }
     case Kind::Pid: {
+      errors(ref, s);
       for (int i = 0; i < m_; ++i) {
-        const double e = ref.xd[i] - s.x[i];
-        const double de = ref.dxd[i] - s.dx[i];
-        tau_x_[i] = spec_.kp * e + spec_.ki * state_[i] + spec_.kd * de;
+        const double e = e_[i];
+        tau_x_[i] = spec_.kp * e + spec_.ki * state_[i] + spec_.kd * de_[i];
         state_[i] += dt * e;  // rectangle rule, after the torque
       }
       tau.noalias() = s.J.transpose() * tau_x_;
@@ -186,35 +206,58 @@ void Controller::continuous(const RefPoint& ref, const Measured& s, const double
       return;
     }
     case Kind::Pid: {
+      errors(ref, s);
       for (int i = 0; i < m_; ++i) {
-        const double e = ref.xd[i] - s.x[i];
-        const double de = ref.dxd[i] - s.dx[i];
-        tau_x_[i] = spec_.kp * e + spec_.ki * state[i] + spec_.kd * de;
+        const double e = e_[i];
+        tau_x_[i] = spec_.kp * e + spec_.ki * state[i] + spec_.kd * de_[i];
         if (dstate != nullptr) dstate[i] = e;
       }
       tau.noalias() = s.J.transpose() * tau_x_;
       return;
     }
     case Kind::Robust: {
+      errors(ref, s);
       for (int i = 0; i < m_; ++i) {
-        const double r = (ref.dxd[i] - s.dx[i]) + spec_.Lambda * (ref.xd[i] - s.x[i]);
+        const double r = de_[i] + spec_.Lambda * e_[i];
         tau_x_[i] = spec_.K * r + spec_.Es * sign(r);
       }
       tau.noalias() = s.J.transpose() * tau_x_;
       return;
     }
     case Kind::Ctc: {
+      errors(ref, s);
       Vec cmd(m_);
-      for (int i = 0; i < m_; ++i) {
-        cmd[i] = ref.ddxd[i] + spec_.kd * (ref.dxd[i] - s.dx[i]) + spec_.kp * (ref.xd[i] - s.x[i]);
+      for (int i = 0; i < m_; ++i) cmd[i] = ref.ddxd[i] + spec_.kd * de_[i] + spec_.kp * e_[i];
+      const Vec rhs = cmd - s.Jdot * s.dq;
+      Vec ddq;
+      if (n_ == m_) {
+        ddq = s.J.partialPivLu().solve(rhs);
+      } else {  // the least-norm joint acceleration: J^T (J J^T)^-1, undamped
+        const Mat jjt = s.J * s.J.transpose();
+        ddq = s.J.transpose() * jjt.partialPivLu().solve(rhs);
       }
-      Vec ddq = s.J.partialPivLu().solve(cmd - s.Jdot * s.dq);
       nominal_->joint_dynamics(s.q, s.dq, H_, Cm_, g_);
       tau = H_ * ddq + Cm_ * s.dq + g_;
       for (int i = 0; i < n_; ++i) tau[i] += spec_.damping[i] * s.dq[i];
       return;
     }
   }
+}
+
+void Controller::nullspace(const Measured& s, Vec& tau) const {
+  if (n_ == m_) return;  // nothing to add: a square arm's runs stay bit-identical
+  const double kp = spec_.nullspace_kp, kd = spec_.nullspace_kd, lam = spec_.nullspace_damping;
+  if (kp == 0.0 && kd == 0.0) return;
+  // The posture torque projected so it does not act on the task: N = I - J^T Jpinv^T with
+  // the damped least-squares Jpinv = J^T (J J^T + lambda^2 I)^-1, i.e. N = I - J^T A^-1 J.
+  Mat a = s.J * s.J.transpose();
+  a.diagonal().array() += lam * lam;
+  const Mat y = a.partialPivLu().solve(s.J);  // A^-1 J (m x n) = Jpinv^T
+  Mat N = -s.J.transpose() * y;
+  N.diagonal().array() += 1.0;
+  Vec push(n_);
+  for (int i = 0; i < n_; ++i) push[i] = -kp * (s.q[i] - spec_.posture[i]) - kd * s.dq[i];
+  tau.noalias() += N * push;
 }
 
 }  // namespace fttpnn

@@ -6,6 +6,11 @@
 // model. Each law has a sampled form (torque at t_k, then the state advanced one period by
 // explicit Euler) and a continuous form (torque and the state's time derivative), for the
 // two timing modes.
+//
+// Every law reads the task error e (Arm::task_error: xd - x, the axis-angle error on a
+// pose's rotational rows) and de = dxd - dx, and the funnel's bound per coordinate. A
+// redundant arm (n > m) gets CTC through J^T (J J^T)^-1 and, after any law, the null-space
+// posture term (nullspace()).
 #pragma once
 
 #include "arm.hpp"
@@ -31,15 +36,20 @@ struct ControlSpec {
   std::vector<double> damping;
   // fttpnn_aw (ours): the adaptation stops while |tau_i| > freeze_limit_i on any joint
   std::vector<double> freeze_limit;
+  // n > m only: the posture held in the null space of the task, N (-K_n (q - q_p) - D_n dq),
+  // N = I - J^T (J J^T + lambda^2 I)^-1 J; kp [N m/rad], kd [N m s/rad], damping lambda [-]
+  double nullspace_kp = 0.0, nullspace_kd = 0.0, nullspace_damping = 0.0;
+  std::vector<double> posture;  // q_p [rad] (n)
 };
 
-// The reference at one instant: x_d and its derivatives, the funnel's beta and its rate.
+// The reference at one instant: x_d and its derivatives, and the funnel's bound beta and
+// its rate per coordinate (beta on position coordinates, beta_rot on a pose's rotational).
 struct RefPoint {
   const double* xd;
   const double* dxd;
   const double* ddxd;
-  double beta;
-  double beta_dot;
+  const double* beta;      // (m)
+  const double* beta_dot;  // (m)
 };
 
 // What a controller measured at one instant (joint state and the arm's kinematics at it).
@@ -65,6 +75,9 @@ class Controller {
   // Continuous form: the torque at a state, and the state's derivative (into dstate).
   void continuous(const RefPoint& ref, const Measured& s, const double* state, Vec& tau,
                   double* dstate);
+  // The null-space posture term (n > m; nothing when n == m) added to a law's torque, at the
+  // measured state. After the law, so fttpnn_aw's freeze check sees J^T tau_x alone.
+  void nullspace(const Measured& s, Vec& tau) const;
 
   // The latest eps (FTTP-NN) and network estimates H_x^, C_x^, g_x^.
   const Vec& eps() const { return eps_; }
@@ -73,6 +86,8 @@ class Controller {
   const Vec& gx() const { return gx_; }
 
  private:
+  // The task error e_ and its rate de_ at a state.
+  void errors(const RefPoint& ref, const Measured& s);
   // FTTP-NN's terms at a state: eps, dx_r, ddx_r, r, the bases, the estimates, tau_x.
   void fttpnn_terms(const RefPoint& ref, const Measured& s, const double* weights);
   void basis(const double* inputs, int size, std::vector<double>& out) const;
@@ -87,7 +102,7 @@ class Controller {
   int n_, m_, nodes_;
   Arm* nominal_;
   std::vector<double> state_;  // FTTP-NN: Theta (m, m, l), N (m, m, l), M (m, l); PID: int e
-  Vec eps_, dxr_, ddxr_, r_, tau_x_, gx_;
+  Vec e_, de_, eps_, dxr_, ddxr_, r_, tau_x_, gx_;
   Mat hx_, cx_;
   std::vector<double> s_phi_, s_big_, big_;
   Mat H_, Cm_;

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 namespace fttpnn {
 
@@ -91,7 +92,11 @@ SampledRun::SampledRun(Arm* plant, Arm* nominal, Arm* payload, const ControlSpec
       m_(nominal->m()),
       q_(q0),
       dq_(dq0),
-      tau_prev_(Vec::Zero(nominal->n())) {
+      tau_prev_(Vec::Zero(nominal->n())),
+      beta_(nominal->m()),
+      beta_dot_(nominal->m()) {
+  if (nominal->pose() && (ref.beta_rot == nullptr || ref.beta_rot_dot == nullptr))
+    throw std::invalid_argument("engine: a pose task needs the rotational funnel beta_rot");
   sensed_ = loop.delay > 0 || loop.q_quantum > 0.0 || loop.q_noise != nullptr ||
             loop.dq_noise != nullptr;
   history_q_.assign(static_cast<size_t>(loop.delay + 1), q0);
@@ -180,12 +185,24 @@ Status SampledRun::advance(int64_t until) {
       measure(k);
       nominal_->kinematics(qm_, dqm_, xm_, dxm_, Jm_, Jdotm_);
     }
-    const RefPoint ref{ref_.xd + k * m_, ref_.dxd + k * m_, ref_.ddxd + k * m_, ref_.beta[k],
-                       ref_.beta_dot[k]};
+    // the funnel per coordinate: beta on positions, beta_rot on a pose's rotations
+    const bool pose = nominal_->pose();
+    for (int i = 0; i < m_; ++i) {
+      const bool rotational = pose && i >= 3;
+      beta_[i] = rotational ? ref_.beta_rot[k] : ref_.beta[k];
+      beta_dot_[i] = rotational ? ref_.beta_rot_dot[k] : ref_.beta_dot[k];
+    }
+    const RefPoint ref{ref_.xd + k * m_, ref_.dxd + k * m_, ref_.ddxd + k * m_, beta_.data(),
+                       beta_dot_.data()};
+    // the law, then (n > m) the posture in its null space, both on the measured state
     if (sensed_) {
-      ctrl_.sampled(ref, Measured{qm_, dqm_, xm_, dxm_, Jm_, Jdotm_}, loop_.dt, tau_cmd_);
+      const Measured measured{qm_, dqm_, xm_, dxm_, Jm_, Jdotm_};
+      ctrl_.sampled(ref, measured, loop_.dt, tau_cmd_);
+      ctrl_.nullspace(measured, tau_cmd_);
     } else {
-      ctrl_.sampled(ref, Measured{q_, dq_, x_, dx_, J_, Jdot_}, loop_.dt, tau_cmd_);
+      const Measured measured{q_, dq_, x_, dx_, J_, Jdot_};
+      ctrl_.sampled(ref, measured, loop_.dt, tau_cmd_);
+      ctrl_.nullspace(measured, tau_cmd_);
     }
     tau_ = tau_cmd_;
     // The actuator chain, as fttpnn_pin.sim.loop.actuate: rate limit (against the previous
@@ -226,7 +243,10 @@ Status SampledRun::advance(int64_t until) {
     put(out_.dx, k, dx_);
     if (out_.eps != nullptr) put(out_.eps, k, ctrl_.eps());
     if (k % loop_.model_every == 0) {
-      if (std::abs(J_.determinant()) == 0.0) {
+      // (51)-(53) divide by J; the redundant form by J H^-1 J^T, singular with J J^T
+      const double det =
+          n_ == m_ ? J_.determinant() : Mat(J_ * J_.transpose()).determinant();
+      if (std::abs(det) == 0.0) {
         st.code = 4;
         st.step = k;
         return st;
@@ -303,7 +323,9 @@ class ClosedLoop {
         m_(nominal->m()),
         xd_(m_),
         dxd_(m_),
-        ddxd_(m_) {}
+        ddxd_(m_),
+        beta_(m_),
+        beta_dot_(m_) {}
 
   int size() const { return 2 * n_ + ctrl_.state_size(); }
   Controller& controller() { return ctrl_; }
@@ -315,8 +337,11 @@ class ClosedLoop {
     q_ = Eigen::Map<const Eigen::VectorXd>(y, n_);
     dq_ = Eigen::Map<const Eigen::VectorXd>(y + n_, n_);
     nominal_->kinematics(q_, dq_, x_, dx_, J_, Jdot_);
-    ref_.at(t, xd_.data(), dxd_.data(), ddxd_.data(), beta_, beta_dot_);
-    const RefPoint ref{xd_.data(), dxd_.data(), ddxd_.data(), beta_, beta_dot_};
+    double beta = 0.0, beta_dot = 0.0;
+    ref_.at(t, xd_.data(), dxd_.data(), ddxd_.data(), beta, beta_dot);
+    std::fill(beta_.begin(), beta_.end(), beta);
+    std::fill(beta_dot_.begin(), beta_dot_.end(), beta_dot);
+    const RefPoint ref{xd_.data(), dxd_.data(), ddxd_.data(), beta_.data(), beta_dot_.data()};
     ctrl_.continuous(ref, Measured{q_, dq_, x_, dx_, J_, Jdot_}, y + 2 * n_, tau_cmd_,
                      dstate_ptr_);
     tau_ = tau_cmd_;
@@ -355,7 +380,7 @@ class ClosedLoop {
   Loop loop_;
   int n_, m_;
   std::vector<double> xd_, dxd_, ddxd_;
-  double beta_ = 0.0, beta_dot_ = 0.0;
+  std::vector<double> beta_, beta_dot_;  // the same funnel on every coordinate
   double* dstate_ptr_ = nullptr;
   Vec held_, ddq_;
 };
@@ -365,6 +390,8 @@ class ClosedLoop {
 Status run_continuous(Arm* plant, Arm* nominal, Arm* payload, double payload_time,
                       const ControlSpec& control, const CircleFunnel& ref, const Loop& loop,
                       const Tolerances& tol, const Outputs& out, const Vec& q0, const Vec& dq0) {
+  if (nominal->pose() || nominal->n() != nominal->m())
+    throw std::invalid_argument("engine: the continuous mode runs square position tasks only");
   ClosedLoop cl(plant, nominal, control, ref, loop);
   const int n = nominal->n();
   const int size = cl.size();

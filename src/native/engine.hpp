@@ -41,8 +41,10 @@ struct GridReference {
   const double* xd = nullptr;    // (N, m)
   const double* dxd = nullptr;   // (N, m)
   const double* ddxd = nullptr;  // (N, m)
-  const double* beta = nullptr;  // (N,)
+  const double* beta = nullptr;  // (N,) the funnel on the position coordinates
   const double* beta_dot = nullptr;
+  const double* beta_rot = nullptr;  // (N,) on a pose's rotational ones (null otherwise)
+  const double* beta_rot_dot = nullptr;
 };
 
 // The reference as functions of time (continuous mode): the circle and the funnel (12),
@@ -111,6 +113,7 @@ class SampledRun {
   int n_, m_;
   int64_t k_ = 0;
   Vec q_, dq_, qm_, dqm_, x_, dx_, xm_, dxm_, tau_cmd_, tau_, tau_prev_, ddq_;
+  Vec beta_, beta_dot_;  // the funnel at t_k, per coordinate
   Mat J_, Jdot_, Jm_, Jdotm_, H_, C_, Hx_, Cx_;
   Vec g_, gx_;
   std::vector<Vec> history_q_, history_dq_;
@@ -124,7 +127,8 @@ struct Tolerances {
   double first_step = 0.0;  // 0: chosen as scipy does
 };
 
-// The continuous loop from t = 0 to steps * dt; the grid instants are recorded.
+// The continuous loop from t = 0 to steps * dt; the grid instants are recorded. Square
+// position tasks only (n == m, no pose): the Python side refuses the others before.
 Status run_continuous(Arm* plant, Arm* nominal, Arm* payload, double payload_time,
                       const ControlSpec& control, const CircleFunnel& ref, const Loop& loop,
                       const Tolerances& tol, const Outputs& out, const Vec& q0, const Vec& dq0);
