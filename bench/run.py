@@ -38,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from fttpnn_pin import Scenario, apply_overrides, paper_scenario, simulate
+from fttpnn_pin.control.measurement import measure
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.continuous import reference_point
 from fttpnn_pin.sim.setup import prepare
@@ -67,9 +68,8 @@ def scipy_rk45(
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         q, dq = y[:n], y[n : 2 * n]
-        x, dx, J, Jdot = arm.kinematics(kin, q, dq)
-        tau, dstate = ctrl.continuous(reference_point(scenario, run.funnel, t), q, dq, x, dx,
-                                      J, Jdot, y[2 * n :])  # fmt: skip
+        s = measure(arm, kin, t, q, dq, reference_point(scenario, run.funnel, t))
+        tau, dstate = ctrl.continuous(s, y[2 * n :])
         return np.concatenate([dq, pin.aba(arm.model, data, q, dq, tau), dstate])
 
     y0 = np.concatenate([run.q0, run.dq0, np.zeros(ctrl.state_size())])

@@ -24,6 +24,7 @@ from .errors import ConfigError
 __all__ = [
     "MAX_COUNT",
     "MAX_DEPTH",
+    "TASKS",
     "check_depth",
     "check_fields",
     "describe",
@@ -182,6 +183,11 @@ def require_positive(obj: Any, section: str, *names: str, allow_zero: bool = Fal
         value = getattr(obj, name)
         ok = value >= 0 if allow_zero else value > 0
         require(ok, f"{section}.{name}", value, "a number >= 0" if allow_zero else "a number > 0")
+
+
+TASKS: dict[str, int] = {"planar": 2, "position": 3, "pose": 6}
+"""The workspace tasks ``arm.task`` names, and their coordinate counts m: the tip's position
+in a plane, its position in space, its position and orientation (docs/your-arm.md)."""
 
 
 MAX_DEPTH = 16

@@ -12,7 +12,9 @@ from fttpnn_pin.control import (
     PidController,
     RobustController,
 )
+from fttpnn_pin.control.base import Measurement
 from fttpnn_pin.control.funnel import Funnel
+from fttpnn_pin.control.measurement import ReferenceRows, measure
 from fttpnn_pin.model.arm import load_arm
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
 from fttpnn_pin.sim.setup import make_reference
@@ -30,12 +32,24 @@ def setup():
     return scenario, arm, ref, q, dq, x, dx, J, Jdot
 
 
+def _at(setup, k: int, x_shift: np.ndarray | None = None) -> Measurement:
+    """The measurement record at instant k of the fixture's state (tip moved by x_shift)."""
+    _scenario, arm, ref, q, dq, *_ = setup
+    s = measure(arm, arm.new_data(), float(ref.t[k]), q, dq, ReferenceRows(ref).at(k))
+    if x_shift is None:
+        return s
+    import dataclasses
+
+    x = s.x + x_shift
+    return dataclasses.replace(s, x=x, e=s.xd - x)
+
+
 def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:
-    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    scenario, _arm, ref, q, _dq, x, dx, J, _Jdot = setup
     ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
     ctrl.start(ref, q)
     k = 3
-    tau = ctrl.torque(k, q, dq, x, dx, J, Jdot)
+    tau = ctrl.torque(_at(setup, k))
     g, f = scenario.fttpnn, Funnel(scenario.funnel)
     e, de = ref.xd[k] - x, ref.dxd[k] - dx
     eps = f.transform(e, ref.beta[k])
@@ -46,7 +60,7 @@ def test_first_fttpnn_step_is_K_r_plus_robust_term(setup) -> None:
     hx, cx, gx = ctrl.estimates()
     assert not hx.any() and not cx.any() and not gx.any()
     # ...and the weights moved, so the second step's estimates do not vanish
-    ctrl.torque(k + 1, q, dq, x, dx, J, Jdot)
+    ctrl.torque(_at(setup, k + 1))
     assert np.abs(ctrl.estimates()[2]).max() > 0
 
 
@@ -61,11 +75,11 @@ def _filtered(g, f, ref, k, x, dx):
 
 def test_second_step_uses_the_learnt_terms(setup) -> None:
     """Law (37) at step 1 with weights from one Euler step of (42)-(44), all by hand."""
-    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    scenario, _arm, ref, q, dq, x, dx, J, _Jdot = setup
     ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
     ctrl.start(ref, q)
-    ctrl.torque(0, q, dq, x, dx, J, Jdot)
-    tau = ctrl.torque(1, q, dq, x, dx, J, Jdot)
+    ctrl.torque(_at(setup, 0))
+    tau = ctrl.torque(_at(setup, 1))
     g, f, dt = scenario.fttpnn, Funnel(scenario.funnel), ref.control_period
     centres = np.linspace(g.centre_min, g.centre_max, g.nodes)
     # (8): one basis per input vector, the same centre on every input
@@ -88,15 +102,15 @@ def test_second_step_uses_the_learnt_terms(setup) -> None:
 def test_raw_error_variant_and_saturation(setup) -> None:
     import dataclasses
 
-    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    scenario, _arm, ref, q, _dq, x, _dx, _J, _Jdot = setup
     raw = FttpnnController(dataclasses.replace(scenario.fttpnn, transform=False), scenario.funnel)
     raw.start(ref, q)
-    raw.torque(0, q, dq, x, dx, J, Jdot)
+    raw.torque(_at(setup, 0))
     assert np.allclose(raw.transformed_error(), ref.xd[0] - x)
     # a tip 2 m off the target is far outside the funnel: eps saturates, stays finite
     ctrl = FttpnnController(scenario.fttpnn, scenario.funnel)
     ctrl.start(ref, q)
-    tau = ctrl.torque(0, q, dq, x + np.array([2.0, -2.0]), dx, J, Jdot)
+    tau = ctrl.torque(_at(setup, 0, np.array([2.0, -2.0])))
     eps = ctrl.transformed_error()
     assert np.all(np.isfinite(tau))
     assert np.allclose(np.abs(eps), EPS_LIMIT, rtol=1e-6)
@@ -104,34 +118,32 @@ def test_raw_error_variant_and_saturation(setup) -> None:
 
 
 def test_pid_integrates_after_each_torque(setup) -> None:
-    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    scenario, _arm, ref, q, _dq, x, dx, J, _Jdot = setup
     ctrl = PidController(scenario.pid)
     ctrl.start(ref, q)
     g = scenario.pid
     e0, de0 = ref.xd[0] - x, ref.dxd[0] - dx
-    assert np.allclose(ctrl.torque(0, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e0 + g.kd * de0))
+    assert np.allclose(ctrl.torque(_at(setup, 0)), J.T @ (g.kp * e0 + g.kd * de0))
     e1, de1 = ref.xd[1] - x, ref.dxd[1] - dx
     integral = ref.control_period * e0
-    assert np.allclose(
-        ctrl.torque(1, q, dq, x, dx, J, Jdot), J.T @ (g.kp * e1 + g.ki * integral + g.kd * de1)
-    )
+    assert np.allclose(ctrl.torque(_at(setup, 1)), J.T @ (g.kp * e1 + g.ki * integral + g.kd * de1))
     assert ctrl.estimates() is None and ctrl.transformed_error() is None
 
 
 def test_robust_is_K_r_plus_sign(setup) -> None:
-    scenario, _arm, ref, q, dq, x, dx, J, Jdot = setup
+    scenario, _arm, ref, q, _dq, x, dx, J, _Jdot = setup
     ctrl = RobustController(scenario.robust)
     ctrl.start(ref, q)
     g = scenario.robust
     r = ref.dxd[2] - dx + g.Lambda * (ref.xd[2] - x)
-    assert np.allclose(ctrl.torque(2, q, dq, x, dx, J, Jdot), J.T @ (g.K * r + g.Es * np.sign(r)))
+    assert np.allclose(ctrl.torque(_at(setup, 2)), J.T @ (g.K * r + g.Es * np.sign(r)))
 
 
 def test_computed_torque_imposes_the_commanded_acceleration(setup) -> None:
     scenario, arm, ref, q, dq, x, dx, J, Jdot = setup
     ctrl = ComputedTorqueController(scenario.ctc, arm)
     ctrl.start(ref, q)
-    tau = ctrl.torque(0, q, dq, x, dx, J, Jdot)
+    tau = ctrl.torque(_at(setup, 0))
     ddq = arm.forward_dynamics(arm.new_data(), q, dq, tau)
     g = scenario.ctc
     want = ref.ddxd[0] + g.kd * (ref.dxd[0] - dx) + g.kp * (ref.xd[0] - x)

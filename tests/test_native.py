@@ -17,8 +17,10 @@ from fttpnn_pin.control import (
     ComputedTorqueController,
     FttpnnController,
     PidController,
+    ReferenceRows,
     RefPoint,
     RobustController,
+    measure,
 )
 from fttpnn_pin.model.workspace import workspace_dynamics
 from fttpnn_pin.scenario import arm_for
@@ -101,7 +103,7 @@ def test_workspace_dynamics_match() -> None:
 
 def _random_point(rng: np.random.Generator, m: int) -> RefPoint:
     return RefPoint(rng.normal(1, 0.3, m), rng.normal(0, 0.5, m), rng.normal(0, 1, m),
-                    float(rng.uniform(0.05, 1.0)), float(rng.uniform(-2, 0)))  # fmt: skip
+                    np.full(m, rng.uniform(0.05, 1.0)), np.full(m, rng.uniform(-2, 0)))  # fmt: skip
 
 
 def _controllers(scenario, arm):  # type: ignore[no-untyped-def]
@@ -129,16 +131,18 @@ def test_every_law_matches_on_random_states(name: str) -> None:
         # continuous form at a random controller state
         state = rng.normal(0, 1, ctrl.state_size())
         point = _random_point(rng, 2)
-        tau, dstate = ctrl.continuous(point, q, dq, x, dx, J, Jdot, state)
-        t2, d2 = theirs.continuous(point.xd, point.dxd, point.ddxd, point.beta, point.beta_dot,
-                                   q, dq, x, dx, J, Jdot, state.tolist())  # fmt: skip
+        tau, dstate = ctrl.continuous(measure(arm, data, 0.0, q, dq, point), state)
+        t2, d2 = theirs.continuous(point.xd, point.dxd, point.ddxd, float(point.beta[0]),
+                                   float(point.beta_dot[0]), q, dq, x, dx, J, Jdot,
+                                   state.tolist())  # fmt: skip
         np.testing.assert_allclose(t2, tau, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d2, dstate, rtol=1e-12, atol=1e-12)
         # sampled form at the reference's row k: the torque and the state one period on
-        row = RefPoint.at(ref, k)
-        tau = ctrl.torque(k, q, dq, x, dx, J, Jdot)
-        t2 = theirs.sampled(row.xd, row.dxd, row.ddxd, row.beta, row.beta_dot, q, dq, x, dx, J,
-                            Jdot, ref.control_period)  # fmt: skip
+        row = ReferenceRows(ref).at(k)
+        tau = ctrl.torque(measure(arm, data, float(ref.t[k]), q, dq, row))
+        t2 = theirs.sampled(row.xd, row.dxd, row.ddxd, float(row.beta[0]),
+                            float(row.beta_dot[0]), q, dq, x, dx, J, Jdot,
+                            ref.control_period)  # fmt: skip
         np.testing.assert_allclose(t2, tau, rtol=1e-12, atol=1e-12)
         if name == "fttpnn":
             weights = np.concatenate([ctrl.theta.ravel(), ctrl.n_w.ravel(), ctrl.m_w.ravel()])

@@ -3,11 +3,13 @@ and the baselines, on one :class:`Controller` protocol; :data:`REGISTRY` lists t
 
 from __future__ import annotations
 
-from .base import Controller, Reference, RefPoint
+from .base import Controller, Measurement, Reference, RefPoint
 from .baselines import ComputedTorqueController, PidController, RobustController
 from .fttpnn import EPS_LIMIT, FttpnnController, FttpnnTerms
 from .funnel import Funnel, FunnelParams
 from .gains import CtcGains, FttpnnGains, PidGains, RobustGains
+from .measurement import ReferenceRows, measure
+from .nullspace import Nullspace, NullSpaceTerm, damped_pinv, nullspace_projector
 from .registry import (
     COMPARED,
     CONTROLLERS,
@@ -31,12 +33,19 @@ __all__ = [
     "FttpnnTerms",
     "Funnel",
     "FunnelParams",
+    "Measurement",
+    "NullSpaceTerm",
+    "Nullspace",
     "PidController",
     "PidGains",
     "RefPoint",
     "Reference",
+    "ReferenceRows",
     "RobustController",
     "RobustGains",
     "build_controller",
     "controller_info",
+    "damped_pinv",
+    "measure",
+    "nullspace_projector",
 ]

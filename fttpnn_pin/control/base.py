@@ -1,9 +1,10 @@
-"""What every controller shares: the reference it tracks and the step it takes.
+"""What every controller shares: the reference it tracks, what it measures, the step it takes.
 
-A controller sees only what a real one has: the time index (hence t, x_d and its
-derivatives, and the funnel's beta), the measured joint state (q, dq) and the arm's
-kinematics at it (x, dx, J, Jdot). The plant's H, C, g are not passed; only the ideal
-computed-torque reference reads them, through its own Arm.
+A controller sees only what a real one has, in one record (:class:`Measurement`): the time,
+the measured joint state (q, dq), the arm's kinematics at it (x, dx, J, Jdot), the reference
+(x_d and its derivatives) and the funnel's bounds, and the task error e, de they make. The
+plant's H, C, g are not in it; only the ideal computed-torque reference reads them, through
+its own Arm.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["Controller", "RefPoint", "Reference"]
+__all__ = ["Controller", "Measurement", "RefPoint", "Reference"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -22,12 +23,15 @@ class Reference:
 
     Attributes:
         t: control instants [s], (N,).
-        xd: desired position [m], (N, m).
-        dxd: desired velocity [m/s], (N, m).
-        ddxd: desired acceleration [m/s^2], (N, m).
-        beta: funnel beta(t_k) (12) [m], (N,).
+        xd: desired task coordinates [m, rad], (N, m).
+        dxd: their rates [m/s, rad/s], (N, m).
+        ddxd: their second derivatives [m/s^2, rad/s^2], (N, m).
+        beta: funnel beta(t_k) (12) of the position coordinates [m], (N,).
         beta_dot: d beta/dt at t_k [m/s], (N,).
         control_period: Ts [s].
+        beta_rot: the rotational funnel's beta(t_k) [rad] (a pose task's orientation
+            coordinates; ``funnel.beta_0_rot``, ``funnel.beta_inf_rot``), or None.
+        beta_rot_dot: its rate [rad/s], or None.
     """
 
     t: np.ndarray
@@ -37,33 +41,75 @@ class Reference:
     beta: np.ndarray
     beta_dot: np.ndarray
     control_period: float
+    beta_rot: np.ndarray | None = None
+    beta_rot_dot: np.ndarray | None = None
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """beta and d beta/dt per task coordinate, (N, m) each: the position funnel's on
+        the position coordinates, the rotational funnel's on a pose's orientation ones."""
+        m = self.xd.shape[1]
+        if self.beta_rot is None or self.beta_rot_dot is None:
+            return (np.repeat(self.beta[:, None], m, axis=1),
+                    np.repeat(self.beta_dot[:, None], m, axis=1))  # fmt: skip
+        lin = m - 3
+        beta = np.column_stack([np.repeat(self.beta[:, None], lin, axis=1),
+                                np.repeat(self.beta_rot[:, None], 3, axis=1)])  # fmt: skip
+        rate = np.column_stack([np.repeat(self.beta_dot[:, None], lin, axis=1),
+                                np.repeat(self.beta_rot_dot[:, None], 3, axis=1)])  # fmt: skip
+        return beta, rate
 
 
 @dataclass(frozen=True, eq=False)
 class RefPoint:
-    """The reference at one instant: x_d and its derivatives, the funnel's beta and its rate.
+    """The reference at one instant: x_d and its derivatives, the funnel's bounds.
 
     Attributes:
-        xd: desired position [m], (m,).
-        dxd: desired velocity [m/s], (m,).
-        ddxd: desired acceleration [m/s^2], (m,).
-        beta: funnel beta(t) (12) [m].
-        beta_dot: d beta/dt [m/s].
+        xd: desired task coordinates [m, rad], (m,).
+        dxd: their rates [m/s, rad/s], (m,).
+        ddxd: their second derivatives, (m,).
+        beta: funnel beta(t) (12) per coordinate [m, rad], (m,).
+        beta_dot: d beta/dt per coordinate, (m,).
     """
 
     xd: np.ndarray
     dxd: np.ndarray
     ddxd: np.ndarray
-    beta: float
-    beta_dot: float
+    beta: np.ndarray
+    beta_dot: np.ndarray
 
-    @classmethod
-    def at(cls, reference: Reference, k: int) -> RefPoint:
-        """Row k of a precomputed :class:`Reference`."""
-        return cls(
-            reference.xd[k], reference.dxd[k], reference.ddxd[k],
-            float(reference.beta[k]), float(reference.beta_dot[k]),
-        )  # fmt: skip
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """Everything a controller knows at one instant: one record, the same for every law.
+
+    Attributes:
+        t: time [s].
+        q: measured joint angles [rad], (n,).
+        dq: measured joint velocities [rad/s], (n,).
+        x: task coordinates at q [m, rad], (m,) (a pose's orientation as log3(R)).
+        dx: their rates J dq [m/s, rad/s], (m,).
+        J: task Jacobian [m/rad, -], (m, n).
+        Jdot: its time variation, (m, n).
+        xd, dxd, ddxd: the reference, (m,) each.
+        beta, beta_dot: the funnel's beta (12) and its rate per coordinate, (m,) each.
+        e: the task error (x_d - x; a pose's orientation rows log3(R_d R^T)), (m,).
+        de: its rate dx_d - dx (a pose's orientation rows omega_d - omega), (m,).
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    x: np.ndarray
+    dx: np.ndarray
+    J: np.ndarray
+    Jdot: np.ndarray
+    xd: np.ndarray
+    dxd: np.ndarray
+    ddxd: np.ndarray
+    beta: np.ndarray
+    beta_dot: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
 
 
 class Controller(Protocol):
@@ -80,16 +126,7 @@ class Controller(Protocol):
     def start(self, reference: Reference, q0: np.ndarray) -> None:
         """Reset internal state (weights, integrators) before a run."""
 
-    def torque(
-        self,
-        k: int,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def torque(self, s: Measurement) -> np.ndarray:
         """Joint torque [N m] to hold over [t_k, t_k + Ts), then advance internal state."""
         ...
 
@@ -97,17 +134,7 @@ class Controller(Protocol):
         """Length of the controller's own state vector (0 for a stateless law)."""
         ...
 
-    def continuous(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-        state: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def continuous(self, s: Measurement, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Joint torque [N m] at a state, and the time derivative of the controller's state."""
         ...
 

@@ -6,7 +6,8 @@
 - :class:`ComputedTorqueController`: ideal computed torque with the plant's *true* H, C, g
   from Pinocchio. It is not a competitor, it shows what perfect model knowledge buys.
 
-All use e = x_d - x and return tau = J^T tau_x (except computed torque, which is joint-space).
+All use the task error e (x_d - x; :class:`~fttpnn_pin.control.base.Measurement`) and
+return tau = J^T tau_x (except computed torque, which is joint-space).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.arm import Arm
-from .base import Reference, RefPoint
+from .base import Measurement, Reference
 from .gains import CtcGains, PidGains, RobustGains
 
 __all__ = ["ComputedTorqueController", "PidController", "RobustController"]
@@ -25,49 +26,21 @@ class _Baseline:
 
     _ref: Reference
 
-    def law(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def law(self, s: Measurement) -> np.ndarray:
         """Joint torque [N m] at one instant (stateless laws)."""
         raise NotImplementedError
 
-    def torque(
-        self,
-        k: int,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def torque(self, s: Measurement) -> np.ndarray:
         """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
-        return self.law(RefPoint.at(self._ref, k), q, dq, x, dx, J, Jdot)
+        return self.law(s)
 
     def state_size(self) -> int:
         """Stateless: no state of its own."""
         return 0
 
-    def continuous(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-        state: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def continuous(self, s: Measurement, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The same law in continuous time (it has no state to integrate)."""
-        return self.law(point, q, dq, x, dx, J, Jdot), np.zeros(0)
+        return self.law(s), np.zeros(0)
 
     def estimates(self) -> None:
         """Baselines have no model estimates."""
@@ -95,47 +68,23 @@ class PidController(_Baseline):
         super().start(reference, q0)
         self._integral = np.zeros(reference.xd.shape[1])
 
-    def torque(
-        self,
-        k: int,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def torque(self, s: Measurement) -> np.ndarray:
         """Joint torque [N m] at t_k (see :class:`~fttpnn_pin.control.base.Controller`)."""
-        ref = self._ref
-        tau, e = self._pid(RefPoint.at(ref, k), x, dx, J, self._integral)
-        self._integral += ref.control_period * e
+        tau = self._pid(s, self._integral)
+        self._integral += self._ref.control_period * s.e
         return tau
 
-    def _pid(
-        self, point: RefPoint, x: np.ndarray, dx: np.ndarray, J: np.ndarray, integral: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _pid(self, s: Measurement, integral: np.ndarray) -> np.ndarray:
         g = self.gains
-        e = point.xd - x
-        de = point.dxd - dx
-        return J.T @ (g.kp * e + g.ki * integral + g.kd * de), e
+        return s.J.T @ (g.kp * s.e + g.ki * integral + g.kd * s.de)
 
     def state_size(self) -> int:
         """The integral of e, one per workspace coordinate."""
         return int(self._integral.size)
 
-    def continuous(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-        state: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def continuous(self, s: Measurement, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The torque with the integrator at ``state``, and its derivative e."""
-        return self._pid(point, x, dx, J, state)
+        return self._pid(s, state), s.e
 
 
 class RobustController(_Baseline):
@@ -146,24 +95,19 @@ class RobustController(_Baseline):
     def __init__(self, gains: RobustGains) -> None:
         self.gains = gains
 
-    def law(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def law(self, s: Measurement) -> np.ndarray:
         """K r + Es sgn(r) at one instant, as a joint torque [N m]."""
         g = self.gains
-        r = (point.dxd - dx) + g.Lambda * (point.xd - x)
-        return J.T @ (g.K * r + g.Es * np.sign(r))
+        r = s.de + g.Lambda * s.e
+        return s.J.T @ (g.K * r + g.Es * np.sign(r))
 
 
 class ComputedTorqueController(_Baseline):
-    """Ideal computed torque on the plant's true model (Pinocchio's H, C, g, the URDF's damping)."""
+    """Ideal computed torque on the plant's true model (Pinocchio's H, C, g, the URDF's damping).
+
+    A redundant arm (n > m) takes the joint accelerations of least norm,
+    J^T (J J^T)^-1 (ddx_cmd - Jdot dq); the loop's null-space term acts on the rest.
+    """
 
     name = "ctc"
 
@@ -173,20 +117,16 @@ class ComputedTorqueController(_Baseline):
         self._data = arm.new_data()
         self._damping = np.array(arm.model.damping, dtype=float)
 
-    def law(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def law(self, s: Measurement) -> np.ndarray:
         """Computed torque at one instant, on the true model [N m]."""
         g = self.gains
-        ddx_cmd = point.ddxd + g.kd * (point.dxd - dx) + g.kp * (point.xd - x)
-        ddq = np.linalg.solve(J, ddx_cmd - Jdot @ dq)
-        H, C, grav = self.arm.joint_dynamics(self._data, q, dq)
+        J, dq = s.J, s.dq
+        ddx_cmd = s.ddxd + g.kd * s.de + g.kp * s.e
+        wanted = ddx_cmd - s.Jdot @ dq
+        if J.shape[0] == J.shape[1]:
+            ddq = np.linalg.solve(J, wanted)
+        else:
+            ddq = J.T @ np.linalg.solve(J @ J.T, wanted)
+        H, C, grav = self.arm.joint_dynamics(self._data, s.q, dq)
         # the plant's joint damping is part of the true model the reference may use
         return H @ ddq + C @ dq + grav + self._damping * dq

@@ -2,7 +2,8 @@
 
 Resolved conventions (docs/controller.md derives them):
 
-    e = x_d - x                      (the sign (27)-(28) need; (16), (26) flip it)
+    e = x_d - x                      (the sign (27)-(28) need; (16), (26) flip it; a pose's
+                                      orientation rows: log3(R_d R^T), Measurement.e)
     eps = Z(e / beta)                (17)-(19), the transformed error
     dx_r = dx_d + Lambda eps         (27) with eps in place of the raw error
     ddx_r = ddx_d + Lambda deps/dt,  deps/dt = (1 + eps^2)/a (de - z dbeta)/beta
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Reference, RefPoint
+from .base import Measurement, Reference
 from .funnel import Funnel, FunnelParams
 from .gains import FttpnnGains
 from .rbf import adapt, basis, estimates, new_weights, node_centres, rates
@@ -66,7 +67,8 @@ class FttpnnTerms:
 
 
 class FttpnnController:
-    """The paper's controller, for n joints and m = n workspace coordinates.
+    """The paper's controller, for n joints and m <= n workspace coordinates (tau = J^T tau_x;
+    the loop adds the null-space term when n > m).
 
     Args:
         gains: law, adaptation and network parameters (defaults: the paper's).
@@ -106,22 +108,12 @@ class FttpnnController:
         self._hx, self._cx, self._gx = np.zeros((m, m)), np.zeros((m, m)), np.zeros(m)
 
     def terms(
-        self,
-        xd: np.ndarray,
-        dxd: np.ndarray,
-        ddxd: np.ndarray,
-        beta: float,
-        beta_dot: float,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        weights: tuple[np.ndarray, np.ndarray, np.ndarray],
+        self, s: Measurement, weights: tuple[np.ndarray, np.ndarray, np.ndarray]
     ) -> FttpnnTerms:
         """(17)-(19), (27)-(28), (33)-(35) and (37)'s workspace force at one state."""
         g, f = self.gains, self.funnel
-        e = xd - x
-        de = dxd - dx
+        e, de, beta, beta_dot = s.e, s.de, s.beta, s.beta_dot
+        dxd, ddxd, q, dq = s.dxd, s.ddxd, s.q, s.dq
         if g.transform:
             z = e / beta
             arg = np.clip((z - f.c) / f.a, -self._zmax, self._zmax)
@@ -138,33 +130,14 @@ class FttpnnController:
         tau_x = gx + g.K * r + g.Es * np.sign(r) + hx @ ddxr + cx @ dxr
         return FttpnnTerms(eps, dxr, ddxr, r, s_phi, s_big, hx, cx, gx, tau_x)
 
-    def _terms_at(
-        self, k: int, q: np.ndarray, dq: np.ndarray, x: np.ndarray, dx: np.ndarray
-    ) -> FttpnnTerms:
-        ref = self._ref
-        assert ref is not None, "call start() first"
-        weights = (self.theta, self.n_w, self.m_w)
-        return self.terms(
-            ref.xd[k], ref.dxd[k], ref.ddxd[k], ref.beta[k], ref.beta_dot[k], q, dq, x, dx, weights
-        )
-
-    def torque(
-        self,
-        k: int,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-    ) -> np.ndarray:
+    def torque(self, s: Measurement) -> np.ndarray:
         """Law (37) at t_k, then one explicit-Euler step of (42)-(44)."""
         ref = self._ref
         assert ref is not None, "call start() first"
-        t = self._terms_at(k, q, dq, x, dx)
+        t = self.terms(s, (self.theta, self.n_w, self.m_w))
         self._eps, self._hx, self._cx, self._gx = t.eps, t.hx, t.cx, t.gx
         g = self.gains
-        tau = J.T @ t.tau_x
+        tau = s.J.T @ t.tau_x
         if not self.saturated(tau):
             adapt(
                 self.theta, self.n_w, self.m_w, t.s_phi, t.s_big, t.r, t.dxr, t.ddxr,
@@ -199,24 +172,12 @@ class FttpnnController:
             state[b:].reshape(self.m_w.shape),
         )
 
-    def continuous(
-        self,
-        point: RefPoint,
-        q: np.ndarray,
-        dq: np.ndarray,
-        x: np.ndarray,
-        dx: np.ndarray,
-        J: np.ndarray,
-        Jdot: np.ndarray,
-        state: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def continuous(self, s: Measurement, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Law (37) with the weights at ``state``, and the laws (42)-(44) there."""
         weights = self.unpack(state)
-        t = self.terms(
-            point.xd, point.dxd, point.ddxd, point.beta, point.beta_dot, q, dq, x, dx, weights
-        )
+        t = self.terms(s, weights)
         self._eps, self._hx, self._cx, self._gx = t.eps, t.hx, t.cx, t.gx
-        tau = J.T @ t.tau_x
+        tau = s.J.T @ t.tau_x
         if self.saturated(tau):  # frozen: only the optional leakage acts
             return tau, -self.gains.leakage * state
         return tau, np.concatenate([w.ravel() for w in self.rates(t, weights)])

@@ -17,6 +17,7 @@ differentiate eta, a constant; what varies is z = e / beta, so here
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -40,6 +41,9 @@ class FunnelParams:
         L2: oscillation amplitude of rho(t) [-].
         eta_lo: lower bound factor, e > -eta_lo beta [-].
         eta_hi: upper bound factor, e < eta_hi beta [-].
+        beta_0_rot: a pose task's rotational funnel: beta(0) of its orientation
+            coordinates [rad] (the same T, L1, L2, eta).
+        beta_inf_rot: its final half-width scale [rad].
     """
 
     T: float = 1.0
@@ -49,6 +53,8 @@ class FunnelParams:
     L2: float = 0.3
     eta_lo: float = 1.0
     eta_hi: float = 1.0
+    beta_0_rot: float = 0.5
+    beta_inf_rot: float = 0.05
 
     def __post_init__(self) -> None:
         check_fields(self, "funnel")
@@ -58,6 +64,12 @@ class FunnelParams:
                 f"funnel needs beta0 > beta_inf > 0 (12), got beta0 = {self.beta0}, "
                 f"beta_inf = {self.beta_inf}",
                 key="funnel.beta0",
+            )
+        if not self.beta_0_rot > self.beta_inf_rot > 0:
+            raise ConfigError(
+                f"funnel needs beta_0_rot > beta_inf_rot > 0 (12), got beta_0_rot = "
+                f"{self.beta_0_rot}, beta_inf_rot = {self.beta_inf_rot}",
+                key="funnel.beta_0_rot",
             )
         lo, hi = self.L1 - abs(self.L2), self.L1 + abs(self.L2)
         if not (lo > 0 and hi < 1):
@@ -84,6 +96,12 @@ class Funnel:
         self.params = params
         self.a = (params.eta_hi + params.eta_lo) / math.pi
         self.c = (params.eta_hi - params.eta_lo) / 2.0
+
+    def rotational(self) -> Funnel:
+        """The funnel of a pose task's orientation coordinates: beta from beta_0_rot to
+        beta_inf_rot [rad] on the same T, L1, L2 and bounds eta."""
+        p = self.params
+        return Funnel(dataclasses.replace(p, beta0=p.beta_0_rot, beta_inf=p.beta_inf_rot))
 
     def rho(self, t: float) -> float:
         """rho(t) = L1 - L2 cos(pi t / T) [-], eq. (12)."""

@@ -22,6 +22,7 @@ from .params import PlanarGeometry, analytic_form_gaps, derive_paper_params, pla
 from .plausibility import MAX_JOINTS, TRIANGLE_TOL, check_mass_matrix, check_urdf_size, inspect_urdf
 from .urdf import (
     add_offset_frame,
+    chain_joints,
     check_joints,
     frame_id,
     joint_axes_world,
@@ -31,6 +32,7 @@ from .urdf import (
     pinocchio_refusals,
     resolve_urdf_path,
     robot_data_dir,
+    task_rows,
     workspace_rows,
 )
 from .workspace import (
@@ -54,6 +56,7 @@ __all__ = [
     "add_offset_frame",
     "analytic_form_gaps",
     "analytic_workspace_dynamics",
+    "chain_joints",
     "check_joints",
     "check_mass_matrix",
     "check_task_rank",
@@ -82,6 +85,7 @@ __all__ = [
     "resolve_urdf_path",
     "robot_data_dir",
     "solve_position",
+    "task_rows",
     "workspace_dynamics",
     "workspace_force",
     "workspace_rows",

@@ -5,9 +5,14 @@ carries no gravity, so :func:`load_arm` sets ``model.gravity`` explicitly: the p
 shipped arm gets the paper's g = 9.8 m/s^2 along -y, in its plane of motion (eq. (56));
 any other URDF gets Pinocchio's default (0, 0, -9.81) unless the caller gives one.
 
-Workspace coordinates x are rows of the tip frame's position in the world (the linear rows
-of its LOCAL_WORLD_ALIGNED Jacobian): for a planar 2-joint arm, the two world axes spanning
-the plane normal to its (parallel) joint axes; for a 3-joint arm, all three.
+Workspace coordinates x follow the arm's task (``arm.task``): ``planar`` (m = 2), the two
+world axes of the tip's position spanning the plane normal to its (parallel) joint axes;
+``position`` (m = 3), all three; ``pose`` (m = 6), the position and the orientation, whose
+coordinates are the rotation vector log3(R) of the tip frame and whose error is
+log3(R_d R^T) in the world frame (:meth:`Arm.task_error`). J is the matching rows of the tip's
+LOCAL_WORLD_ALIGNED Jacobian: linear, then (pose) angular. An arm may have more joints than
+task coordinates (n > m): the redundancy is the null-space term's
+(:mod:`fttpnn_pin.control.nullspace`).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from ..errors import ModelError
 from .plausibility import check_mass_matrix
 from .urdf import (
     add_offset_frame,
+    chain_joints,
     check_joints,
     frame_id,
     joint_axes_world,
@@ -31,7 +37,7 @@ from .urdf import (
     parse_urdf,
     pinocchio_refusals,
     resolve_urdf_path,
-    workspace_rows,
+    task_rows,
 )
 
 __all__ = [
@@ -63,9 +69,13 @@ class Arm:
         urdf_path: the URDF it was loaded from.
         tip_frame: name of the controlled frame.
         tip_frame_id: its Pinocchio frame index.
-        rows: world axes (0 = x, 1 = y, 2 = z) forming the workspace coordinates.
+        rows: world axes (0 = x, 1 = y, 2 = z) forming the position coordinates.
         visual_model: visual geometry, when loaded with ``with_visuals=True``.
         package_dirs: folders used to resolve ``package://`` mesh paths.
+        task: ``planar``, ``position`` or ``pose`` (the orientation's three coordinates
+            follow the position's).
+        locked_joints: the URDF's joints locked on loading (off the tip's chain, or not in
+            ``arm.joints``), in model order.
     """
 
     model: pin.Model
@@ -75,6 +85,8 @@ class Arm:
     rows: tuple[int, ...]
     visual_model: pin.GeometryModel | None = None
     package_dirs: tuple[str, ...] = ()
+    task: str = "position"
+    locked_joints: tuple[str, ...] = ()
     _rows: slice = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -93,8 +105,13 @@ class Arm:
 
     @property
     def m(self) -> int:
-        """Number of controlled workspace coordinates."""
-        return len(self.rows)
+        """Number of controlled workspace coordinates (6 for a pose task)."""
+        return 6 if self.pose else len(self.rows)
+
+    @property
+    def pose(self) -> bool:
+        """Whether the orientation is controlled too (``task = "pose"``)."""
+        return self.task == "pose"
 
     @property
     def gravity(self) -> np.ndarray:
@@ -119,21 +136,60 @@ class Arm:
 
         Returns:
             x [m] (m,), dx [m/s] (m,), J [m/rad] (m, n), Jdot [m/(rad s)] (m, n), so that
-            ddx = J ddq + Jdot dq (the relation behind eq. (50)).
+            ddx = J ddq + Jdot dq (the relation behind eq. (50)). A pose task's x ends with
+            the rotation vector log3(R) [rad], its dx with the angular velocity omega [rad/s]
+            in the world frame, and J with the geometric Jacobian's angular rows.
         """
-        model, fid, rows = self.model, self.tip_frame_id, self._rows
+        model, fid = self.model, self.tip_frame_id
         pin.computeJointJacobiansTimeVariation(model, data, q, dq)
         pin.updateFramePlacements(model, data)
-        jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
-        jdot = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[rows]
+        jac = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        jdot = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        placement = data.oMf[fid]
+        if self.pose:
+            x = np.concatenate([placement.translation, pin.log3(placement.rotation)])
+            return x, jac @ dq, jac, jdot
+        rows = self._rows
+        jac, jdot = jac[rows], jdot[rows]
         # .translation is a view into data, which the next call overwrites: copy it.
-        x = data.oMf[fid].translation[rows].copy()
+        x = placement.translation[rows].copy()
         return x, jac @ dq, jac, jdot
+
+    def task_error(self, xd: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The task error e a controller drives to zero: x_d - x for a position task.
+
+        A pose task's rotational rows are log3(R_d R^T) [rad], R_d = exp3(x_d[3:]) and
+        R = exp3(x[3:]): the rotation that takes the tip's orientation to the desired one,
+        in the world frame (a difference of rotation vectors is no rotation). Its rate is
+        taken as omega_d - omega (:attr:`fttpnn_pin.control.Measurement.de`): exact at
+        e = 0 and off by O(|e_rot|^2) elsewhere (docs/your-arm.md, "The pose task").
+
+        Args:
+            xd: the desired coordinates, (m,) or (N, m).
+            x: the measured ones, the same shape.
+        """
+        e = xd - x
+        if not self.pose:
+            return e
+        if e.ndim == 1:
+            e[3:] = pin.log3(pin.exp3(xd[3:]) @ pin.exp3(x[3:]).T)
+            return e
+        for k in range(e.shape[0]):
+            e[k, 3:] = pin.log3(pin.exp3(xd[k, 3:]) @ pin.exp3(x[k, 3:]).T)
+        return e
 
     def tip_position(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Tip position in workspace rows [m] (forward kinematics only)."""
         pin.framesForwardKinematics(self.model, data, q)
         return data.oMf[self.tip_frame_id].translation[self._rows].copy()
+
+    def tip_coordinates(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
+        """The task coordinates x at q (the position, then for a pose log3(R)) [m, rad]."""
+        pin.framesForwardKinematics(self.model, data, q)
+        placement = data.oMf[self.tip_frame_id]
+        if self.pose:
+            return np.concatenate([placement.translation, pin.log3(placement.rotation)])
+        return placement.translation[self._rows].copy()
 
     def joint_dynamics(
         self, data: pin.Data, q: np.ndarray, dq: np.ndarray
@@ -169,6 +225,7 @@ def load_arm(
     tip_offset: tuple[float, ...] | None = None,
     joints: tuple[str, ...] | None = None,
     locked_q: tuple[float, ...] | None = None,
+    task: str | None = None,
 ) -> Arm:
     """Load a URDF as a workspace-controlled arm.
 
@@ -184,8 +241,12 @@ def load_arm(
             origin (a new frame ``<tip_frame>_offset`` is added there), e.g. the end of a
             link whose URDF has no frame at its tip.
         joints: names of the joints to keep; the others are locked (pinocchio's
-            buildReducedModel), e.g. the first three joints of a 6-joint arm.
+            buildReducedModel), e.g. the first three joints of a 6-joint arm. None: the
+            movable joints on the chain from the root to the tip frame (a gripper's joints,
+            off it, are locked; :attr:`Arm.locked_joints` names them).
         locked_q: angles [rad] of the locked joints, in model order; None for neutral.
+        task: ``planar``, ``position`` or ``pose``; None for planar with 2 joints and
+            position with more (:func:`fttpnn_pin.model.urdf.task_rows`).
 
     Raises:
         ModelError: missing or malformed file, unsupported joints, unknown tip frame.
@@ -194,8 +255,17 @@ def load_arm(
     path = paper_urdf() if urdf is None else resolve_urdf_path(urdf)
     model, visual, package_dirs = parse_urdf(path, with_visuals)
     with pinocchio_refusals(path):  # every lookup of a joint or frame below: one ModelError
+        names = list(model.names)[1:]
+        if not joints:
+            if tip_frame is None:
+                has_tip = model.existFrame(PAPER_TIP_FRAME)
+                tip_frame = PAPER_TIP_FRAME if has_tip else model.frames[-1].name
+            joints = chain_joints(model, frame_id(model, tip_frame, path))
+            if len(joints) == len(names):
+                joints = None
         if joints:
             model, visual = lock_joints(model, visual, joints, locked_q, path)
+        locked = tuple(name for name in names if name not in model.names)
         check_joints(model, path)
         check_mass_matrix(model, path)
         if tip_frame is None:
@@ -208,14 +278,17 @@ def load_arm(
         if gravity is None:
             gravity = PAPER_GRAVITY if shipped else tuple(model.gravity.linear)
         model.gravity.linear = parse_gravity(gravity)
+        task, rows = task_rows(model, task, path)
         return Arm(
             model=model,
             urdf_path=path.resolve(),
             tip_frame=tip_frame,
             tip_frame_id=tip_id,
-            rows=workspace_rows(model, path),
+            rows=rows,
             visual_model=visual,
             package_dirs=package_dirs,
+            task=task,
+            locked_joints=locked,
         )
 
 
@@ -244,9 +317,12 @@ def check_task_rank(arm: Arm, samples: int = 16, seed: int = 0) -> None:
             return
     axes = np.round(joint_axes_world(arm.model), 6).tolist()
     rows = ", ".join("xyz"[r] for r in arm.rows)
+    what = "pose" if arm.pose else f"{arm.m}-D position"
+    also = " and rotation" if arm.pose else ""
     raise ModelError(
-        f"{arm.urdf_path}: the tip's workspace Jacobian (rows {rows})"
+        f"{arm.urdf_path}: the tip's workspace Jacobian (rows {rows}{also})"
         f" has rank {best} < {arm.m} at every configuration tried (joint axes {axes}); a "
-        f"{arm.m}-D position task needs joints that move the tip in {arm.m} directions: choose "
-        "another tip frame (arm.tip_frame, arm.tip_offset) or other joints (arm.joints)"
+        f"{what} task needs joints that move the tip in {arm.m} directions: choose "
+        "another tip frame (arm.tip_frame, arm.tip_offset), other joints (arm.joints) or "
+        "another arm.task"
     )

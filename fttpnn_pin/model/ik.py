@@ -1,8 +1,8 @@
 """Numerical inverse kinematics on Pinocchio: the initial joint state from a workspace point.
 
 The closed-form IK of eqs. (4)-(5) is in :mod:`fttpnn_pin.model.analytic` for the paper's arm;
-this Newton iteration works for any arm with a square workspace Jacobian, and converges to
-the branch (elbow) nearest its starting guess.
+this Newton iteration (least-squares steps: the smallest joint motion for a redundant arm)
+works for any arm, and converges to the branch (elbow) nearest its starting guess.
 """
 
 from __future__ import annotations
@@ -20,6 +20,10 @@ def solve_position(
 ) -> np.ndarray:
     """Joint angles [rad] placing the tip at ``x_target`` [m], by Newton from ``q_guess``.
 
+    ``x_target`` holds the arm's task coordinates (a pose's orientation as a rotation
+    vector, its error log3(R_d R^T)), or only the position ones: a pose arm's position is
+    then reached with the orientation left free.
+
     Raises:
         ConfigError: no convergence (point unreachable, or a singular guess).
     """
@@ -30,9 +34,14 @@ def solve_position(
     data = arm.new_data()
     q = np.array(q_guess, dtype=float)
     zero = np.zeros(arm.n)
+    x_target = np.asarray(x_target, dtype=float)
+    rows = x_target.size
     for _ in range(max_iter):
         x, _dx, J, _Jd = arm.kinematics(data, q, zero)
-        err = x_target - x
+        if rows == arm.m:
+            err = arm.task_error(x_target, x)
+        else:
+            err, J = x_target - x[:rows], J[:rows]
         if np.max(np.abs(err)) < tol:
             return q
         try:

@@ -19,10 +19,12 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError
+from ..values import TASKS
 from .plausibility import inspect_urdf
 
 __all__ = [
     "add_offset_frame",
+    "chain_joints",
     "check_joints",
     "frame_id",
     "joint_axes_world",
@@ -32,6 +34,7 @@ __all__ = [
     "pinocchio_refusals",
     "resolve_urdf_path",
     "robot_data_dir",
+    "task_rows",
     "workspace_rows",
 ]
 
@@ -293,6 +296,39 @@ def joint_axes_world(model: pin.Model) -> np.ndarray:
     return np.array(axes)
 
 
+def chain_joints(model: pin.Model, tip_frame_id: int) -> tuple[str, ...]:
+    """The joints on the chain from the root to a frame (its parent joint's support), in
+    model order: what moves the tip; a gripper's fingers, off the chain, do not."""
+    parent = model.frames[tip_frame_id].parentJoint
+    return tuple(model.names[j] for j in model.supports[parent] if j > 0)
+
+
+def task_rows(model: pin.Model, task: str | None, urdf: Path) -> tuple[str, tuple[int, ...]]:
+    """The task an arm is controlled in and the world axes of its position coordinates.
+
+    Args:
+        task: ``planar``, ``position``, ``pose``, or None (planar with 2 joints, position
+            with more; :func:`workspace_rows`).
+
+    Raises:
+        ModelError: fewer joints than the task has coordinates, or a planar task whose joint
+            axes are not parallel to one world axis.
+    """
+    n = model.nv
+    if task is None:
+        task = "planar" if n == 2 else "position"
+    m = TASKS[task]
+    if n < m:
+        raise ModelError(
+            f"{urdf} has {n} joint{'s' if n != 1 else ''}; a {task} task has {m} coordinates "
+            f"and needs at least {m} joints: keep more with arm.joints, or choose "
+            + ('arm.task = "planar"' if task == "position" else 'arm.task = "position"')
+        )
+    if task == "planar":
+        return task, _plane_rows(model, urdf)
+    return task, (0, 1, 2)
+
+
 def workspace_rows(model: pin.Model, urdf: Path) -> tuple[int, ...]:
     """World axes forming the workspace coordinates.
 
@@ -310,10 +346,19 @@ def workspace_rows(model: pin.Model, urdf: Path) -> tuple[int, ...]:
             f"{urdf} has {model.nv} joints; workspace position control needs 2 (planar) or 3; "
             "keep two or three with arm.joints (the others are locked)"
         )
+    return _plane_rows(model, urdf)
+
+
+def _plane_rows(model: pin.Model, urdf: Path) -> tuple[int, ...]:
+    """The two world axes of the plane normal to all the joint axes (a planar arm's)."""
     axes = joint_axes_world(model)
     normal = axes[0] / np.linalg.norm(axes[0])
-    if np.linalg.norm(np.cross(normal, axes[1])) > 1e-6 * np.linalg.norm(axes[1]):
-        raise ModelError(f"{urdf}: the two joint axes are not parallel, so the arm is not planar")
+    for axis in axes[1:]:
+        if np.linalg.norm(np.cross(normal, axis)) > 1e-6 * np.linalg.norm(axis):
+            raise ModelError(
+                f"{urdf}: the joint axes are not parallel, so the arm is not planar; "
+                'choose arm.task = "position" or keep parallel joints with arm.joints'
+            )
     aligned = np.flatnonzero(np.abs(np.abs(normal) - 1.0) < _AXIS_TOL)
     if aligned.size != 1:
         raise ModelError(

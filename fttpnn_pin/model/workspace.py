@@ -46,13 +46,26 @@ def workspace_dynamics(
         J: workspace Jacobian [m/rad], (n, n), non-singular.
         Jdot: its time derivative [m/(rad s)], (n, n).
 
+    A redundant arm's J (m, n) with m < n gets the operational-space form (Khatib): with
+    Lambda = (J H^-1 J^T)^-1 and the dynamically consistent inverse Jbar = H^-1 J^T Lambda,
+    Hx = Lambda, Cx = Lambda (J H^-1 C - Jdot) Jbar, gx = Jbar^T g, which are (51)-(53) when
+    J is square. Cx dx is then the Coriolis force of a motion without null-space velocity:
+    logged for plots against the estimates, not used by any controller.
+
     Returns:
-        Hx [kg] (n, n), Cx [kg/s] (n, n), gx [N] (n,).
+        Hx [kg] (m, m), Cx [kg/s] (m, m), gx [N] (m,).
 
     Raises:
-        numpy.linalg.LinAlgError: J is exactly singular.
+        numpy.linalg.LinAlgError: J is exactly singular (of rank < m).
     """
-    n = J.shape[0]
+    m, n = J.shape
+    if m != n:
+        hinv_jt = np.linalg.solve(H, J.T)  # H^-1 J^T, (n, m)
+        lam = np.linalg.inv(J @ hinv_jt)
+        lam = 0.5 * (lam + lam.T)
+        jbar = hinv_jt @ lam
+        hinv_c = np.linalg.solve(H, C)
+        return lam, lam @ (J @ hinv_c - Jdot) @ jbar, jbar.T @ g
     Jt = J.T
     first = np.linalg.solve(Jt, np.column_stack((H.T, C.T, Jdot.T, g)))
     jinvt_ht, jinvt_ct, jdot_jinv_t = first[:, :n], first[:, n : 2 * n], first[:, 2 * n : 3 * n]

@@ -16,6 +16,7 @@ from typing import Any
 
 from ..control.funnel import FunnelParams
 from ..control.gains import CtcGains, FttpnnGains, PidGains, RobustGains
+from ..control.nullspace import Nullspace
 from ..errors import ConfigError
 from ..values import MAX_DEPTH, check_depth, describe, normalise, period_count
 from .faults import Actuator, Disturbance, PlantError, Sensor
@@ -62,6 +63,7 @@ class Scenario:
     sensor: Sensor = field(default_factory=Sensor)
     disturbance: Disturbance = field(default_factory=Disturbance)
     plant: PlantError = field(default_factory=PlantError)
+    nullspace: Nullspace = field(default_factory=Nullspace)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "name", normalise(str, self.name, "name"))
@@ -98,6 +100,7 @@ SECTIONS: dict[str, type] = {
     "sensor": Sensor,
     "disturbance": Disturbance,
     "plant": PlantError,
+    "nullspace": Nullspace,
 }
 """Scenario section name -> the frozen dataclass it is read into (its keys are its fields)."""
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from ..values import MAX_COUNT, check_fields, period_count, require, require_positive
+from ..values import MAX_COUNT, TASKS, check_fields, period_count, require, require_positive
 
 __all__ = ["ArmConfig", "Evaluation", "Guard", "InitialState", "Payload", "Timing"]
 
@@ -23,8 +23,11 @@ class ArmConfig:
         tip_frame: controlled frame; "" for the default (``tip``, else the last frame).
         gravity: world gravity [m/s^2]; empty for the arm's default (see arm.load_arm).
         tip_offset: point [m] in the tip frame's coordinates to control; empty for its origin.
-        joints: joints to keep (the others are locked); empty for all.
+        joints: joints to keep (the others are locked); empty for the movable joints on the
+            chain from the root to the tip frame (joints off it, a gripper's, are locked).
         locked_q: angles [rad] of the locked joints, in model order; empty for neutral.
+        task: what is controlled: ``planar`` (m = 2), ``position`` (m = 3) or ``pose``
+            (m = 6); empty for planar with 2 joints and position with more.
     """
 
     urdf: str = ""
@@ -33,9 +36,11 @@ class ArmConfig:
     tip_offset: tuple[float, ...] = ()
     joints: tuple[str, ...] = ()
     locked_q: tuple[float, ...] = ()
+    task: str = ""
 
     def __post_init__(self) -> None:
         check_fields(self, "arm")
+        require(self.task in ("", *TASKS), "arm.task", self.task, " or ".join(map(repr, TASKS)))
         for name in ("gravity", "tip_offset"):
             value = getattr(self, name)
             require(len(value) in (0, 3), f"arm.{name}", value, "3 numbers [x, y, z], or none")

@@ -29,6 +29,7 @@ def check_path(
     samples: int = 400,
     min_condition: float = MIN_CONDITION,
     path: list[np.ndarray] | None = None,
+    orientation: np.ndarray | None = None,
 ) -> float:
     """Follow the reference and return the worst sigma_min/sigma_max of J along it.
 
@@ -40,6 +41,8 @@ def check_path(
         samples: reference samples checked.
         min_condition: smallest accepted sigma_min/sigma_max.
         path: if given, the joint angles at each sample [rad] are appended to it.
+        orientation: a pose task's desired orientation (rotation vector [rad]), held along
+            the path; None checks the position only (the orientation left free).
 
     Raises:
         ConfigError: the reference leaves the reachable workspace, or passes near a
@@ -51,10 +54,16 @@ def check_path(
     zero = np.zeros(arm.n)
     q = np.array(q0, dtype=float)
     worst = np.inf
+    held = orientation is not None and arm.pose
+    rows = xd.shape[1]
     for k in range(samples):
         for _ in range(50):
-            x, _dx, J, _Jd = arm.kinematics(data, q, zero)
-            err = xd[k] - x
+            x, _dx, J_task, _Jd = arm.kinematics(data, q, zero)
+            if held:
+                err = arm.task_error(np.concatenate([xd[k], orientation]), x)
+                J = J_task
+            else:
+                err, J = xd[k] - x[:rows], J_task[:rows]
             if np.max(np.abs(err)) < 1e-10:
                 break
             q = q + np.linalg.lstsq(J, err, rcond=None)[0]
@@ -68,7 +77,7 @@ def check_path(
             )
         if path is not None:
             path.append(q.copy())
-        sv = np.linalg.svd(J, compute_uv=False)
+        sv = np.linalg.svd(J_task, compute_uv=False)
         ratio = sv[-1] / sv[0]
         worst = min(worst, ratio)
         if ratio < min_condition:

@@ -28,6 +28,7 @@ def load_arm_config(cfg: ArmConfig, with_visuals: bool = False) -> Arm:
         tip_offset=cfg.tip_offset or None,
         joints=cfg.joints or None,
         locked_q=cfg.locked_q or None,
+        task=cfg.task or None,
     )
 
 
@@ -55,6 +56,7 @@ def arm_from_meta(meta: dict[str, Any], with_visuals: bool = True) -> Arm:
             tip_offset=tuple(arm_table.get("tip_offset") or ()) or None,
             joints=tuple(arm_table.get("joints") or ()) or None,
             locked_q=tuple(arm_table.get("locked_q") or ()) or None,
+            task=arm_table.get("task") or None,
         )
     except ModelError as exc:
         raise RunFileError(f"the run's arm no longer loads: {exc}") from None

@@ -29,6 +29,9 @@ class Circle:
         phase: phase at t = 0 [rad].
         u: first in-plane unit direction (defaults to the first workspace axis).
         v: second in-plane unit direction, orthogonal to u (defaults to the second axis).
+        orientation_rpy: a pose task's desired orientation, fixed, as roll, pitch, yaw [rad]
+            about the world's x, y, z (R = Rz(yaw) Ry(pitch) Rx(roll)); empty for the tip's
+            orientation at the start.
     """
 
     centre: tuple[float, ...] = (1.0, 1.0)
@@ -37,9 +40,12 @@ class Circle:
     phase: float = 0.0
     u: tuple[float, ...] | None = None
     v: tuple[float, ...] | None = None
+    orientation_rpy: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         check_fields(self, "trajectory")
+        require(len(self.orientation_rpy) in (0, 3), "trajectory.orientation_rpy",
+                self.orientation_rpy, "3 angles [roll, pitch, yaw] in rad, or none")  # fmt: skip
         m = len(self.centre)
         require(m in (2, 3), "trajectory.centre", self.centre, "2 or 3 numbers [m]")
         require_positive(self, "trajectory", "radius")

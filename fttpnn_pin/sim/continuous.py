@@ -26,8 +26,9 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from ..control.base import RefPoint
+from ..control.base import Measurement, RefPoint
 from ..control.funnel import Funnel
+from ..control.measurement import measure
 from ..errors import ConfigError, SimulationDiverged
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario
@@ -42,9 +43,13 @@ ProgressFn = Callable[[float], None]
 
 
 def reference_point(scenario: Scenario, funnel: Funnel, t: float) -> RefPoint:
-    """The reference and the funnel at any time t [s] (not only on the grid)."""
+    """The reference and the funnel at any time t [s] (not only on the grid; a position
+    task: the continuous mode runs no pose)."""
     xd, dxd, ddxd = scenario.trajectory.evaluate(np.array([t]))
-    return RefPoint(xd[0], dxd[0], ddxd[0], funnel.beta(t), funnel.beta_dot(t))
+    m = xd.shape[1]
+    return RefPoint(
+        xd[0], dxd[0], ddxd[0], np.full(m, funnel.beta(t)), np.full(m, funnel.beta_dot(t))
+    )
 
 
 def _payload(scenario: Scenario) -> tuple[float, float]:
@@ -79,17 +84,16 @@ def python_continuous(
     friction = run.real.friction
     evaluations = 0
 
-    def kinematics(y: np.ndarray) -> tuple[np.ndarray, ...]:
-        q, dq = y[:n], y[n : 2 * n]
-        return (q, dq, *arm.kinematics(kin, q, dq))
+    def measured(t: float, y: np.ndarray) -> Measurement:
+        return measure(arm, kin, t, y[:n], y[n : 2 * n], reference_point(scenario, run.funnel, t))
 
     def rhs_on(model: pin.Model) -> Callable[[float, np.ndarray], np.ndarray]:
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
             nonlocal evaluations
             evaluations += 1
-            q, dq, x, dx, J, Jdot = kinematics(y)
-            point = reference_point(scenario, run.funnel, t)
-            tau, dstate = ctrl.continuous(point, q, dq, x, dx, J, Jdot, y[2 * n :])
+            s = measured(t, y)
+            q, dq = s.q, s.dq
+            tau, dstate = ctrl.continuous(s, y[2 * n :])
             held = np.clip(tau, -limit, limit)
             if friction is None:
                 ddq = pin.aba(model, data, q, dq, held - damping * dq)
@@ -117,10 +121,9 @@ def python_continuous(
         accepted += int(sol.t.size)
         for j, t in enumerate(sol.t):
             yk = sol.y[:, j]
-            q, dq, x, dx, J, Jdot = kinematics(yk)
-            tau_cmd, _ = ctrl.continuous(
-                reference_point(scenario, run.funnel, float(t)), q, dq, x, dx, J, Jdot, yk[2 * n :]
-            )
+            s = measured(float(t), yk)
+            q, dq, x, dx = s.q, s.dq, s.x, s.dx
+            tau_cmd, _ = ctrl.continuous(s, yk[2 * n :])
             tau = np.clip(tau_cmd, -limit, limit)
             peak = float(np.abs(tau).max())
             if not (peak <= guard.max_torque and np.all(np.isfinite(tau_cmd))):

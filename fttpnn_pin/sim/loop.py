@@ -26,7 +26,8 @@ import numpy as np
 
 from .._version import __version__
 from ..control.base import Reference
-from ..errors import SimulationDiverged
+from ..control.measurement import ReferenceRows, measure
+from ..errors import ConfigError, SimulationDiverged
 from ..model.arm import Arm
 from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario, scenario_to_dict
@@ -70,6 +71,17 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
         engine: ``auto``, ``compiled`` or ``python`` (:func:`fttpnn_pin.sim.engine.select`).
     """
     module = select(engine)
+    whole = run.arm.pose or run.arm.n != run.arm.m
+    if module is not None and whole and not hasattr(module.ArmSpec(), "pose"):
+        # an engine built before whole arms: n = m position tasks only
+        if engine == "compiled":
+            raise ConfigError(
+                f"the installed compiled engine runs arms with as many joints as position "
+                f"coordinates; this one has {run.arm.n} joints and a {run.arm.task} task: "
+                "rebuild it (pip install -e .) or use --engine python",
+                key="engine",
+            )
+        module = None
     if run.scenario.timing.mode == "continuous":
         if module is not None:
             return _native_continuous(run, module, progress)
@@ -301,19 +313,23 @@ def _python_loop(run: Prepared, progress: ProgressFn | None) -> LoopResult:
     payload = scenario.payload
     payload_step = _payload_step(scenario)
     sensor = _Sensor(real, run.q0, run.dq0) if real.sensed else None
+    rows = ReferenceRows(ref)
+    nullspace = run.nullspace
     q, dq = run.q0, run.dq0
     tau_prev = np.zeros(arm.n)
     started = time.perf_counter()
     for k in range(steps + 1):
         if k == payload_step:  # the plant changes; the truth logged for plots follows it
             plant.add_tip_mass(payload.mass)
-        x, dx, J, Jdot = arm.kinematics(kin_data, q, dq)
+        point = rows.at(k)
+        s = measure(arm, kin_data, ref.t[k], q, dq, point)
+        x, dx = s.x, s.dx
         if sensor is not None:  # the controller sees the measurement, the log the truth
             qm, dqm = sensor.read(k, q, dq)
-            xm, dxm, Jm, Jdotm = arm.kinematics(sense_data, qm, dqm)
-            tau_cmd = ctrl.torque(k, qm, dqm, xm, dxm, Jm, Jdotm)
-        else:
-            tau_cmd = ctrl.torque(k, q, dq, x, dx, J, Jdot)
+            s = measure(arm, sense_data, ref.t[k], qm, dqm, point)
+        tau_cmd = ctrl.torque(s)
+        if nullspace is not None:  # the same redundancy term for every controller
+            tau_cmd = tau_cmd + nullspace.torque(s)
         tau = actuate(tau_cmd, tau_prev, k, real, ref.control_period, dq)
         tau_prev = tau
         # The guard watches the torque reaching the plant: a saturated actuator clips a
@@ -426,6 +442,7 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         "tip_frame": arm.tip_frame,
         "gravity": arm.gravity.tolist(),
         "workspace_rows": list(arm.rows),
+        "task": arm.task,
         "n": arm.n,
         "m": arm.m,
         "duration": float(ref.t[-1]),
@@ -439,7 +456,7 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         "plant_model_error": scenario.plant.active,
         **looped.engine,
     }
-    arrays = dict(looped.log.arrays(ref, run.funnel))
+    arrays = dict(looped.log.arrays(ref, run.funnel, arm.task_error))
     if run.real.disturbance is not None:
         arrays["tau_ext"] = run.real.disturbance  # on the plant with tau, held the same way
     return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time)

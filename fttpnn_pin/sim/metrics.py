@@ -29,6 +29,7 @@ __all__ = [
     "FeasibilityMetrics",
     "Infeasibility",
     "LimitMetrics",
+    "RotationMetrics",
     "RunSummary",
     "chatter_hz",
     "chatter_limit",
@@ -110,10 +111,23 @@ class FeasibilityMetrics(TypedDict):
     infeasible: NotRequired[list[Infeasibility]]
 
 
-class RunSummary(LimitMetrics, FeasibilityMetrics):
+class RotationMetrics(TypedDict):
+    """A pose task's orientation error (:func:`summarize`): absent for a position task.
+
+    The position metrics of :class:`RunSummary` then cover the position coordinates only
+    (metres and radians are not added up)."""
+
+    max_abs_rot_error: NotRequired[float]
+    max_abs_rot_error_after_T: NotRequired[float | None]
+    rms_rot_error: NotRequired[float]
+    rms_rot_error_after_T: NotRequired[float | None]
+
+
+class RunSummary(LimitMetrics, FeasibilityMetrics, RotationMetrics):
     """What ``summary.json`` holds for a finished run (see :func:`summarize`); the limit
     metrics come from :class:`LimitMetrics`, the feasibility verdict from
-    :class:`FeasibilityMetrics` (optional keys: older summaries lack them)."""
+    :class:`FeasibilityMetrics` (optional keys: older summaries lack them), a pose's
+    orientation error from :class:`RotationMetrics`."""
 
     controller: str
     band: float
@@ -378,9 +392,14 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         joint [N m], funnel violations (samples with e outside (13): count, first time [s],
         and count x Ts [s], which does not depend on the period), the networks'
         relative RMS estimate errors after T (FTTP-NN only), the limit metrics
-        (:func:`limit_metrics`) and the feasibility verdict (:func:`feasibility`).
+        (:func:`limit_metrics`) and the feasibility verdict (:func:`feasibility`). A pose
+        task's errors are split: the position metrics over its position coordinates [m],
+        the ``*_rot_*`` ones (|log3(R_d R^T)| per coordinate and the RMS of its norm) over
+        the orientation [rad]; the funnel counts both.
     """
-    t, e, tau = run.t, run.e, run.tau
+    t, e_all, tau = run.t, run.e, run.tau
+    pose = run.meta.get("task") == "pose"
+    e = e_all[:, :3] if pose else e_all
     scenario = run.meta["scenario"]
     T = float(scenario["funnel"]["T"]) if preset_time is None else preset_time
     if band is None:
@@ -389,9 +408,10 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
     err_inf = np.max(np.abs(e), axis=1)
     after = t >= T
     norm2 = np.sum(e**2, axis=1)
-    outside = np.any((e <= run.bound_lo) | (e >= run.bound_hi), axis=1)
+    outside = np.any((e_all <= run.bound_lo) | (e_all >= run.bound_hi), axis=1)
     first = float(t[np.argmax(outside)]) if outside.any() else None
     limits = limit_metrics(run)
+    rotation = _rotation_metrics(e_all[:, 3:], after) if pose else {}
     return RunSummary(
         controller=run.controller,
         band=band,
@@ -411,6 +431,19 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         time_outside_funnel=float(outside.sum() * ts),
         first_violation_time=first,
         estimate_errors_after_T=_estimate_errors(run, T),
+        **rotation,
         **limits,
         **feasibility(run, limits),
+    )
+
+
+def _rotation_metrics(e_rot: np.ndarray, after: np.ndarray) -> RotationMetrics:
+    """The orientation error's max |.| and RMS of its norm [rad], over the run and after T."""
+    err_inf = np.max(np.abs(e_rot), axis=1)
+    norm2 = np.sum(e_rot**2, axis=1)
+    return RotationMetrics(
+        max_abs_rot_error=float(err_inf.max()),
+        max_abs_rot_error_after_T=float(err_inf[after].max()) if after.any() else None,
+        rms_rot_error=float(np.sqrt(norm2.mean())),
+        rms_rot_error_after_T=float(np.sqrt(norm2[after].mean())) if after.any() else None,
     )

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..control.base import Controller, Reference
 from ..control.funnel import Funnel
 
 __all__ = ["Recorder"]
+
+TaskError = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""(x_d, x) -> e, row by row: the arm's task error."""
 
 _MODEL = ("Hx", "Cx", "gx")
 
@@ -70,24 +75,31 @@ class Recorder:
             for name, value in zip(_MODEL, estimate, strict=True):
                 self.model[f"{name}_hat"][j] = value
 
-    def arrays(self, ref: Reference, funnel: Funnel) -> dict[str, np.ndarray]:
-        """The run's arrays: logs plus reference, error e = x_d - x, funnel bounds and eps.
+    def arrays(
+        self, ref: Reference, funnel: Funnel, error: TaskError | None = None
+    ) -> dict[str, np.ndarray]:
+        """The run's arrays: logs plus reference, error e, funnel bounds and eps.
+
+        Args:
+            error: the task error of (x_d, x) (the arm's :meth:`task_error
+                <fttpnn_pin.model.arm.Arm.task_error>`); None for x_d - x.
 
         For controllers without their own eps, eps is the scenario funnel's transformation
         of their error (NaN outside the funnel), for comparison.
         """
-        m = ref.xd.shape[1]
-        e = ref.xd - self.state["x"]
-        lo, hi = funnel.bounds(ref.beta)
-        eps = self.eps if self.eps is not None else funnel.transform(e, ref.beta[:, None])
+        x = self.state["x"]
+        e = ref.xd - x if error is None else error(ref.xd, x)
+        beta, _rate = ref.axes()
+        lo, hi = funnel.bounds(beta)
+        eps = self.eps if self.eps is not None else funnel.transform(e, beta)
         return {
             "t": ref.t,
             **self.state,
             "xd": ref.xd,
             "dxd": ref.dxd,
             "e": e,
-            "bound_lo": np.repeat(lo[:, None], m, axis=1),
-            "bound_hi": np.repeat(hi[:, None], m, axis=1),
+            "bound_lo": lo,
+            "bound_hi": hi,
             "eps": eps,
             "t_model": ref.t[self.k_model],
             **self.model,

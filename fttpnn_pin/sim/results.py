@@ -250,7 +250,7 @@ _LIMITS = tuple[float | None, ...]  # a limit per joint, None where there is non
 _META_FORMS: dict[str, Any] = {
     "controller": str, "control_period": float, "plant_substeps": int, "plant_integrator": str,
     "plant_joint_damping": tuple[float, ...], "model_log_period": float, "urdf": str,
-    "tip_frame": str, "gravity": tuple[float, ...], "workspace_rows": tuple[int, ...],
+    "tip_frame": str, "gravity": tuple[float, ...], "workspace_rows": tuple[int, ...], "task": str,
     "n": int, "m": int, "duration": float, "version": str, "engine": str, "mode": str,
     "plant_model_error": bool,
 }  # fmt: skip

@@ -13,9 +13,11 @@ import os
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from ..control.base import Controller, Reference
 from ..control.funnel import Funnel
+from ..control.nullspace import NullSpaceTerm
 from ..control.registry import build_controller, controller_info
 from ..errors import ConfigError
 from ..model.arm import Arm, check_task_rank
@@ -30,9 +32,11 @@ __all__ = [
     "Prepared",
     "available_memory",
     "check_memory",
+    "desired_orientation",
     "initial_state",
     "make_reference",
     "memory_needed",
+    "nullspace_for",
     "one_lap",
     "prepare",
 ]
@@ -96,19 +100,32 @@ def check_memory(scenario: Scenario, arm: Arm, runs: int = 1) -> None:
     )
 
 
-def make_reference(scenario: Scenario, funnel: Funnel | None = None) -> Reference:
+def make_reference(
+    scenario: Scenario, funnel: Funnel | None = None, orientation: np.ndarray | None = None
+) -> Reference:
     """Precompute x_d, its derivatives and the funnel at every control instant.
 
     Args:
         scenario: the run's scenario.
         funnel: the run's funnel; None builds one from ``scenario.funnel``.
+        orientation: a pose task's desired orientation, a rotation vector [rad] held for
+            the whole run (:func:`desired_orientation`): x_d gains it as three more
+            coordinates, their rates zero, and the funnel its rotational bounds.
     """
     timing = scenario.timing
     ts = timing.control_period
     t = np.arange(timing.steps + 1) * ts
+    funnel = funnel or Funnel(scenario.funnel)
+    beta_rot = beta_rot_dot = None
     with np.errstate(over="ignore", invalid="ignore"):  # refused below, in one line
         xd, dxd, ddxd = scenario.trajectory.evaluate(t)
-        beta, beta_dot = (funnel or Funnel(scenario.funnel)).schedule(t)
+        beta, beta_dot = funnel.schedule(t)
+        if orientation is not None:
+            held = np.broadcast_to(np.asarray(orientation, dtype=float), (t.size, 3))
+            xd = np.column_stack([xd, held])
+            dxd = np.column_stack([dxd, np.zeros((t.size, 3))])
+            ddxd = np.column_stack([ddxd, np.zeros((t.size, 3))])
+            beta_rot, beta_rot_dot = funnel.rotational().schedule(t)
     for name, values, keys in (
         ("the reference (x_d and its derivatives)", (xd, dxd, ddxd), "trajectory.*"),
         ("the funnel (beta and its derivative)", (beta, beta_dot), "funnel.*"),
@@ -123,8 +140,38 @@ def make_reference(scenario: Scenario, funnel: Funnel | None = None) -> Referenc
                 key=keys.split(".")[0],
             )
     return Reference(
-        t=t, xd=xd, dxd=dxd, ddxd=ddxd, beta=beta, beta_dot=beta_dot, control_period=ts
-    )
+        t=t, xd=xd, dxd=dxd, ddxd=ddxd, beta=beta, beta_dot=beta_dot, control_period=ts,
+        beta_rot=beta_rot, beta_rot_dot=beta_rot_dot,
+    )  # fmt: skip
+
+
+def desired_orientation(scenario: Scenario, arm: Arm) -> np.ndarray | None:
+    """A pose task's desired orientation as a rotation vector [rad] (None for a position
+    task): ``trajectory.orientation_rpy``, or the tip's orientation where inverse kinematics
+    puts the start position (x0, or x_d(0) on the path) from ``initial.q_guess``."""
+    if not arm.pose:
+        return None
+    rpy = scenario.trajectory.orientation_rpy
+    if rpy:
+        return np.asarray(pin.log3(pin.rpy.rpyToMatrix(*map(float, rpy))), dtype=float)
+    x0, _dx0 = _start(scenario, arm)
+    q0 = solve_position(arm, x0, np.asarray(scenario.initial.q_guess, dtype=float))
+    return arm.tip_coordinates(arm.new_data(), q0)[3:]
+
+
+def _start(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    """The start's position and velocity [m, m/s] in the position coordinates."""
+    init = scenario.initial
+    if len(init.x0) != len(arm.rows):
+        raise ConfigError(
+            f"initial.x0 has {len(init.x0)} components but the arm controls "
+            f"{len(arm.rows)} position coordinates (world axes {list(arm.rows)})",
+            key="initial.x0",
+        )
+    if init.on_path:  # start on the reference: x(0) = x_d(0), dx(0) = dx_d(0)
+        xd, dxd, _ = scenario.trajectory.evaluate(np.zeros(1))
+        return xd[0], dxd[0]
+    return np.asarray(init.x0, dtype=float), np.asarray(init.dx0, dtype=float)
 
 
 def one_lap(scenario: Scenario) -> float:
@@ -133,18 +180,21 @@ def one_lap(scenario: Scenario) -> float:
     return 2 * np.pi / w if w > 0 else 0.0
 
 
-def initial_state(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+def initial_state(
+    scenario: Scenario, arm: Arm, orientation: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The initial joint state (q0 [rad], dq0 [rad/s]) from the workspace start.
+
+    Args:
+        orientation: a pose task's desired orientation (rotation vector [rad]); the start
+            holds it, at rest in rotation (None: :func:`desired_orientation`).
+    """
     init = scenario.initial
-    if len(init.x0) != arm.m:
-        raise ConfigError(
-            f"initial.x0 has {len(init.x0)} components but the arm controls {arm.m} "
-            f"(world axes {list(arm.rows)})",
-            key="initial.x0",
-        )
-    x0, dx0 = np.asarray(init.x0, dtype=float), np.asarray(init.dx0, dtype=float)
-    if init.on_path:  # start on the reference: x(0) = x_d(0), dx(0) = dx_d(0)
-        xd, dxd, _ = scenario.trajectory.evaluate(np.zeros(1))
-        x0, dx0 = xd[0], dxd[0]
+    x0, dx0 = _start(scenario, arm)
+    if arm.pose:
+        held = desired_orientation(scenario, arm) if orientation is None else orientation
+        x0 = np.concatenate([x0, np.asarray(held, dtype=float)])
+        dx0 = np.concatenate([dx0, np.zeros(3)])
     q0 = solve_position(arm, x0, np.asarray(init.q_guess))
     _x, _dx, J, _Jd = arm.kinematics(arm.new_data(), q0, np.zeros(arm.n))
     sv = np.linalg.svd(J, compute_uv=False)
@@ -157,7 +207,8 @@ def initial_state(scenario: Scenario, arm: Arm) -> tuple[np.ndarray, np.ndarray]
             "initial.q_guess",
             key="initial.x0",
         )
-    dq0 = np.linalg.solve(J, dx0)
+    # the joint speeds of least norm for a redundant arm; J dq0 = dx0 exactly either way
+    dq0 = np.linalg.solve(J, dx0) if arm.n == arm.m else np.linalg.lstsq(J, dx0, rcond=None)[0]
     return q0, dq0
 
 
@@ -175,6 +226,7 @@ class Prepared:
         q0: initial joint angles [rad].
         dq0: initial joint velocities [rad/s].
         real: the real-arm models made concrete: the plant, limits, noises, disturbance.
+        nullspace: the redundancy term of an arm with n > m (None when n = m).
     """
 
     scenario: Scenario
@@ -186,6 +238,7 @@ class Prepared:
     q0: np.ndarray
     dq0: np.ndarray
     real: RealArm
+    nullspace: NullSpaceTerm | None = None
 
     def new_log(self) -> Recorder:
         """The run's empty log: every control instant, the model every model_log_period."""
@@ -198,21 +251,50 @@ def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = No
     """Check and set up one run (see :func:`simulate` for what is refused)."""
     info = controller_info(controller)
     arm = arm or arm_for(scenario)
-    if arm.m != arm.n:
+    whole = arm.m != arm.n or arm.pose
+    if whole and scenario.timing.mode == "continuous":
         raise ConfigError(
-            f"the arm has {arm.n} joints but {arm.m} workspace coordinates; J must be square"
+            f'timing.mode = "continuous" runs arms with as many joints as task '
+            f"coordinates on a position task; this one has {arm.n} joints and a {arm.task} "
+            f'task (m = {arm.m}): use timing.mode = "sampled"',
+            key="timing.mode",
         )
     check_task_rank(arm)
     check_memory(scenario, arm)
     real = realise(scenario, arm)
     funnel = Funnel(scenario.funnel)
-    ref = make_reference(scenario, funnel)
+    orientation = desired_orientation(scenario, arm)
+    ref = make_reference(scenario, funnel, orientation)
     ctrl = build_controller(
         info.name, getattr(scenario, info.section), funnel, arm, real.torque_limit
     )
-    q, dq = initial_state(scenario, arm)
-    check_path(arm, scenario.trajectory, q, min(ref.t[-1], one_lap(scenario)))
+    q, dq = initial_state(scenario, arm, orientation)
+    check_path(
+        arm, scenario.trajectory, q, min(ref.t[-1], one_lap(scenario)), orientation=orientation
+    )
     if info.section == "fttpnn" and scenario.fttpnn.transform:
-        funnel.check_initial(ref.xd[0] - arm.tip_position(arm.new_data(), q))
+        e0 = arm.task_error(ref.xd[0], arm.tip_coordinates(arm.new_data(), q))
+        funnel.check_initial(e0)
     ctrl.start(ref, q)
-    return Prepared(scenario, info.name, arm, funnel, ref, ctrl, q, dq, real)
+    return Prepared(
+        scenario, info.name, arm, funnel, ref, ctrl, q, dq, real, nullspace_for(scenario, arm, q)
+    )
+
+
+def nullspace_for(scenario: Scenario, arm: Arm, q0: np.ndarray) -> NullSpaceTerm | None:
+    """The redundancy term of an arm with more joints than task coordinates (else None).
+
+    Raises:
+        ConfigError: ``nullspace.posture`` of the wrong length.
+    """
+    if arm.n == arm.m:
+        return None
+    params = scenario.nullspace
+    posture = np.asarray(params.posture, dtype=float) if params.posture else np.array(q0)
+    if posture.shape != (arm.n,):
+        raise ConfigError(
+            f"nullspace.posture has {posture.size} angles but the arm has {arm.n} joints "
+            f"({', '.join(arm.model.names[1:])}); give one per joint, or none for q(0)",
+            key="nullspace.posture",
+        )
+    return NullSpaceTerm(params, posture)
