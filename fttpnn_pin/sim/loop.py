@@ -41,7 +41,7 @@ from .recorder import Recorder
 from .results import Run
 from .setup import Prepared, prepare
 
-__all__ = ["LoopResult", "finish", "run_loop", "run_prepared", "simulate"]
+__all__ = ["LoopResult", "finish", "nullspace_drift", "run_loop", "run_prepared", "simulate"]
 
 ProgressFn = Callable[[float], None]
 
@@ -443,6 +443,7 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         "gravity": arm.gravity.tolist(),
         "workspace_rows": list(arm.rows),
         "task": arm.task,
+        "locked_joints": list(arm.locked_joints),
         "n": arm.n,
         "m": arm.m,
         "duration": float(ref.t[-1]),
@@ -457,9 +458,26 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         **looped.engine,
     }
     arrays = dict(looped.log.arrays(ref, run.funnel, arm.task_error))
+    if run.nullspace is not None:
+        arrays["nullspace_drift"] = nullspace_drift(arm, arrays["q"][looped.log.k_model],
+                                                    run.nullspace.posture)  # fmt: skip
+        meta["nullspace_posture"] = run.nullspace.posture.tolist()
     if run.real.disturbance is not None:
         arrays["tau_ext"] = run.real.disturbance  # on the plant with tau, held the same way
     return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time)
+
+
+def nullspace_drift(arm: Arm, q: np.ndarray, posture: np.ndarray) -> np.ndarray:
+    """|(I - J^+ J)(q_k - q_p)| [rad] at each row of ``q`` (K, n): the posture error along
+    the joint directions the task leaves free (J^+ the exact pseudo-inverse at q_k), the
+    self-motion a kinematic null-space term lets drift (docs/your-arm.md)."""
+    data, zero = arm.new_data(), np.zeros(arm.n)
+    drift = np.empty(q.shape[0])
+    for k, qk in enumerate(q):
+        J = arm.kinematics(data, qk, zero)[2]
+        free = np.eye(arm.n) - np.linalg.pinv(J) @ J
+        drift[k] = float(np.linalg.norm(free @ (qk - posture)))
+    return drift
 
 
 def _actuator_meta(real: RealArm, chain: bool) -> dict[str, Any]:

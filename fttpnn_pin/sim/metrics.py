@@ -29,6 +29,7 @@ __all__ = [
     "FeasibilityMetrics",
     "Infeasibility",
     "LimitMetrics",
+    "NullspaceMetrics",
     "RotationMetrics",
     "RunSummary",
     "chatter_hz",
@@ -123,7 +124,15 @@ class RotationMetrics(TypedDict):
     rms_rot_error_after_T: NotRequired[float | None]
 
 
-class RunSummary(LimitMetrics, FeasibilityMetrics, RotationMetrics):
+class NullspaceMetrics(TypedDict):
+    """A redundant arm's null-space drift (:func:`summarize`; absent when n = m): the
+    largest and the last |(I - J^+ J)(q - q_p)| [rad] of the run's ``nullspace_drift``."""
+
+    nullspace_drift_max: NotRequired[float]
+    nullspace_drift_final: NotRequired[float]
+
+
+class RunSummary(LimitMetrics, FeasibilityMetrics, RotationMetrics, NullspaceMetrics):
     """What ``summary.json`` holds for a finished run (see :func:`summarize`); the limit
     metrics come from :class:`LimitMetrics`, the feasibility verdict from
     :class:`FeasibilityMetrics` (optional keys: older summaries lack them), a pose's
@@ -412,6 +421,12 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
     first = float(t[np.argmax(outside)]) if outside.any() else None
     limits = limit_metrics(run)
     rotation = _rotation_metrics(e_all[:, 3:], after) if pose else {}
+    drift = run.arrays.get("nullspace_drift")
+    nullspace = (
+        NullspaceMetrics(nullspace_drift_max=float(np.max(drift)),
+                         nullspace_drift_final=float(drift[-1]))
+        if drift is not None and np.size(drift) else {}
+    )  # fmt: skip
     return RunSummary(
         controller=run.controller,
         band=band,
@@ -432,6 +447,7 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         first_violation_time=first,
         estimate_errors_after_T=_estimate_errors(run, T),
         **rotation,
+        **nullspace,
         **limits,
         **feasibility(run, limits),
     )

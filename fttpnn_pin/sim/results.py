@@ -10,11 +10,15 @@ t_k = k Ts, k = 0 .. N-1:
   ``tau`` without an ``[actuator]`` stage); ``tau_ext``
   (N, n) the external disturbance torque held with it, when ``[disturbance]`` is on;
 - ``x``, ``dx``, ``xd``, ``dxd``, ``e`` (N, m) tip and desired position/velocity [m, m/s],
-  e = xd - x; ``bound_lo``, ``bound_hi`` (N, m) the scenario's funnel on e at t_k (13);
+  e = xd - x (a pose task's last three columns: the orientation as log3(R) [rad], the
+  angular velocity [rad/s], and e = log3(R_d R^T)); ``bound_lo``, ``bound_hi`` (N, m) the
+  scenario's funnel on e at t_k (13);
 - ``eps`` (N, m) transformed error (17), NaN where e is outside the funnel;
 - ``t_model`` (K,) [s] and, every ``model_log_period``: ``Hx_true``, ``Cx_true`` (K, m, m),
   ``gx_true`` (K, m) from Pinocchio; ``Hx_hat``, ``Cx_hat``, ``gx_hat`` the networks'
-  estimates (FTTP-NN runs only);
+  estimates (FTTP-NN runs only); for a redundant arm (n > m), ``nullspace_drift`` (K,)
+  [rad], |(I - J^+ J)(q - q_p)| at the true q: how far the joints have moved from the
+  posture q_p along the directions the task leaves free;
 - ``meta``: a JSON string (controller, control_period, plant_substeps, plant_integrator,
   urdf, tip_frame, gravity, workspace_rows, scenario, version, engine, mode, actuator,
   joint_limits, ...).
@@ -215,6 +219,8 @@ def check_layout(arrays: Mapping[str, Any], meta: Any) -> None:
                 key = f"{name}_{kind}"
                 if key in arrays and np.shape(arrays[key]) != (k[0], *([m] * dims)):
                     raise bad(key, f"({k[0]}{', m' * dims})")
+        if "nullspace_drift" in arrays and np.shape(arrays["nullspace_drift"]) != k:
+            raise bad("nullspace_drift", f"({k[0]},)")
     if "controller" in meta and not isinstance(meta["controller"], str):
         raise RunFileError(f"the run's meta controller = {meta['controller']!r} is not a name")
     period = meta.get("control_period", 1.0)
@@ -251,6 +257,7 @@ _META_FORMS: dict[str, Any] = {
     "controller": str, "control_period": float, "plant_substeps": int, "plant_integrator": str,
     "plant_joint_damping": tuple[float, ...], "model_log_period": float, "urdf": str,
     "tip_frame": str, "gravity": tuple[float, ...], "workspace_rows": tuple[int, ...], "task": str,
+    "nullspace_posture": tuple[float, ...], "locked_joints": tuple[str, ...],
     "n": int, "m": int, "duration": float, "version": str, "engine": str, "mode": str,
     "plant_model_error": bool,
 }  # fmt: skip
