@@ -15,6 +15,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from ..scenario.parts import ArmConfig
+from ..values import TASKS
 
 __all__ = [
     "add_arm_options",
@@ -26,8 +27,8 @@ __all__ = [
 
 
 def add_arm_options(parser: argparse.ArgumentParser, *, structure: bool = False) -> None:
-    """Add ``--urdf``, ``--tip-frame``, ``--gravity`` (and, with ``structure``, ``--tip-offset``
-    and ``--joints``)."""
+    """Add ``--urdf``, ``--tip-frame``, ``--gravity`` (and, with ``structure``, ``--tip-offset``,
+    ``--joints`` and ``--task``)."""
     parser.add_argument(
         "--urdf",
         metavar="PATH",
@@ -56,6 +57,12 @@ def add_arm_options(parser: argparse.ArgumentParser, *, structure: bool = False)
             metavar="NAME,NAME,...",
             help="keep these joints (two or three), lock the others at their neutral angle "
             "(= arm.joints)",
+        )
+        parser.add_argument(
+            "--task",
+            choices=tuple(TASKS),
+            help="what is controlled (= arm.task): planar (2 coordinates), position (x, y, z) "
+            "or pose (position and orientation); default: planar with 2 joints, else position",
         )
 
 
@@ -125,4 +132,6 @@ def arm_config_from_args(base: ArmConfig, args: argparse.Namespace) -> ArmConfig
         changes["tip_offset"] = parse_tip_offset(args.tip_offset)
     if getattr(args, "joints", None) is not None:
         changes["joints"] = parse_joints(args.joints)
+    if getattr(args, "task", None) is not None:
+        changes["task"] = args.task
     return dataclasses.replace(base, **changes) if changes else base
