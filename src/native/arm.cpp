@@ -204,7 +204,8 @@ void workspace_dynamics(const Mat& H, const Mat& C, const Vec& g, const Mat& J,
   Eigen::PartialPivLU<Mat> h(H);
   const Mat hinv_jt = h.solve(J.transpose());  // H^-1 J^T (n x m)
   const Mat hinv_c = h.solve(C);               // H^-1 C
-  const Mat lam = (J * hinv_jt).partialPivLu().inverse();
+  const Mat inverse = (J * hinv_jt).partialPivLu().inverse();
+  const Mat lam = 0.5 * (inverse + inverse.transpose());  // symmetric as it should be
   const Mat jbar = hinv_jt * lam;  // the dynamically consistent pseudo-inverse of J
   Hx = lam;
   Cx = lam * (J * hinv_c - Jdot) * jbar;

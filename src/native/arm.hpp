@@ -7,10 +7,10 @@
 // a fraction of the instantiations. tests/test_native.py pins every call to pin.* on random
 // states.
 //
-// Whole arms (issue 20): up to kMaxDof joints, and a task of m <= kMaxTask = 6
-// coordinates: "planar"/"position" rows of the tip position, or the "pose" (position and
-// orientation, m = 6). n > m is a redundant arm; the laws then use pseudo-inverses and a
-// null-space posture term (control.hpp).
+// Whole arms (issue 20): up to kMaxDof joints, and a task of m <= 6 coordinates: rows of the
+// tip position ("planar", "position"), or the "pose" (position and orientation, m = 6).
+// n > m is a redundant arm; the laws then use pseudo-inverses and a null-space posture term
+// (control.hpp).
 #pragma once
 
 #include <Eigen/Core>
@@ -20,10 +20,9 @@
 
 namespace fttpnn {
 
-// Fixed-capacity storage (no heap in the step loop): every vector and matrix of the engine is
-// at most kMaxDof long or square, the task (m <= kMaxTask <= kMaxDof) included.
+// Fixed-capacity storage (no allocation in the step loop): every vector and matrix of the
+// engine is at most kMaxDof long or square, the task's (m <= 6 <= kMaxDof) included.
 constexpr int kMaxDof = 7;
-constexpr int kMaxTask = 6;
 using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxDof, 1>;
 using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxDof, kMaxDof>;
 using Vec3 = Eigen::Vector3d;

@@ -244,8 +244,7 @@ Status SampledRun::advance(int64_t until) {
     if (out_.eps != nullptr) put(out_.eps, k, ctrl_.eps());
     if (k % loop_.model_every == 0) {
       // (51)-(53) divide by J; the redundant form by J H^-1 J^T, singular with J J^T
-      const double det =
-          n_ == m_ ? J_.determinant() : Mat(J_ * J_.transpose()).determinant();
+      const double det = n_ == m_ ? J_.determinant() : Mat(J_ * J_.transpose()).determinant();
       if (std::abs(det) == 0.0) {
         st.code = 4;
         st.step = k;
