@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ..control.nullspace import NullSpaceTerm
 from ..control.registry import controller_info
 from ..errors import ConfigError
 from ..model.arm import Arm
@@ -84,7 +85,8 @@ def select(engine: str = "auto") -> ModuleType | None:
 
 
 def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> Any:
-    """The engine's copy of ``model`` (default: the arm's own), with the arm's tip and rows.
+    """The engine's copy of ``model`` (default: the arm's own), with the arm's tip, rows and
+    task (a pose: x = [p; log3(R)], all six Jacobian rows, the log3 task error).
 
     Every joint's placement and the body it carries (mass, centre of mass, rotational
     inertia, armature) are read from the Pinocchio model, so the engine's ABA is Pinocchio's
@@ -119,6 +121,7 @@ def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> 
     spec.tip_translation = np.array(frame.placement.translation)
     spec.gravity = np.array(model.gravity.linear)
     spec.rows = list(arm.rows)
+    spec.pose = arm.pose
     return module.Arm(spec)
 
 
@@ -128,9 +131,11 @@ def control_spec(
     scenario: Scenario,
     arm: Arm,
     torque_limit: np.ndarray | None = None,
+    nullspace: NullSpaceTerm | None = None,
 ) -> Any:
     """The engine's parameters of controller ``name``, from the scenario's sections (and, for
-    the saturation-aware ``fttpnn_aw``, the actuator's torque limits [N m])."""
+    the saturation-aware ``fttpnn_aw``, the actuator's torque limits [N m]; for a redundant
+    arm, the null-space term the loop adds to every law's torque)."""
     info = controller_info(name)
     spec = module.ControlSpec()
     spec.kind = getattr(module.Kind, info.section)
@@ -157,4 +162,8 @@ def control_spec(
     elif info.section == "ctc":
         spec.kp, spec.kd = scenario.ctc.kp, scenario.ctc.kd
         spec.damping = np.array(arm.model.damping, dtype=float).tolist()
+    if nullspace is not None:
+        p = nullspace.params
+        spec.nullspace_kp, spec.nullspace_kd, spec.nullspace_damping = p.kp, p.kd, p.damping
+        spec.posture = np.asarray(nullspace.posture, dtype=float).tolist()
     return spec

@@ -116,6 +116,8 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
         ddxd=np.ascontiguousarray(ref.ddxd),
         beta=np.ascontiguousarray(ref.beta),
         beta_dot=np.ascontiguousarray(ref.beta_dot),
+        beta_rot=None if ref.beta_rot is None else np.ascontiguousarray(ref.beta_rot),
+        beta_rot_dot=None if ref.beta_rot_dot is None else np.ascontiguousarray(ref.beta_rot_dot),
         **_native_buffers(log),
         q_noise=real.q_noise,
         dq_noise=real.dq_noise,
@@ -400,7 +402,9 @@ def _native_arms(module: ModuleType, run: Prepared) -> dict[str, Any]:
         "plant": native_arm(module, arm, real.plant),
         "nominal": native_arm(module, arm),
         "payload": heavier,
-        "control": control_spec(module, run.controller_name, scenario, arm, real.torque_limit),
+        "control": control_spec(
+            module, run.controller_name, scenario, arm, real.torque_limit, run.nullspace
+        ),
     }
 
 
