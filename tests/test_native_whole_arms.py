@@ -306,8 +306,19 @@ def test_a_redundant_run_with_a_real_arm_model_agrees(fault: str) -> None:
 
 
 def test_the_engine_refuses_what_it_cannot_hold() -> None:
-    """Arrays past the fixed capacity (kMaxDof = 7) and a pose or redundant arm in the
-    continuous mode (prepare refuses those first; the engine does not rely on it)."""
+    """Arms and arrays past the fixed capacity (kMaxDof = 7, native.MAX_DOF) and a pose or
+    redundant arm in the continuous mode (prepare refuses those first; the engine does not
+    rely on it)."""
+    assert native.MAX_DOF == 7
+    spec = native.ArmSpec()
+    chain = []
+    for j in range(native.MAX_DOF + 1):
+        joint = native.JointSpec()
+        joint.parent, joint.mass = j, 1.0
+        chain.append(joint)
+    spec.joints, spec.rows = chain, [0, 1, 2]
+    with pytest.raises(ValueError, match="too many joints"):
+        native.Arm(spec)
     panda = native_arm(native, _arm("panda", "position"))
     with pytest.raises(ValueError, match="kMaxDof"):
         panda.aba(np.zeros(8), np.zeros(8), np.zeros(8))

@@ -104,6 +104,8 @@ nb::tuple status_tuple(const Status& s) {
 
 NB_MODULE(native, mod) {
   mod.doc() = "The compiled closed loop of fttpnn-pin (see fttpnn_pin.sim.engine).";
+  // the most joints an arm may have here (arm.hpp): a longer arm runs the Python loop
+  mod.attr("MAX_DOF") = kMaxDof;
 
   nb::class_<JointSpec>(mod, "JointSpec")
       .def(nb::init<>())
