@@ -20,7 +20,7 @@ from fttpnn_pin.control import Nullspace, NullSpaceTerm, ReferenceRows, damped_p
 from fttpnn_pin.errors import ModelError
 from fttpnn_pin.model.workspace import workspace_dynamics
 from fttpnn_pin.sim.metrics import summarize
-from fttpnn_pin.sim.results import Run
+from fttpnn_pin.sim.results import Run, load_run
 from fttpnn_pin.sim.setup import prepare
 
 UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
@@ -287,3 +287,18 @@ def test_whole_arms_refused_before_the_run() -> None:
         prepare(_scenario("ur5", "position", 'timing.mode="continuous"'), "pid")
     with pytest.raises(ConfigError, match=r"initial\.q_guess needs 7"):
         prepare(_scenario("panda", "pose", "initial.q_guess=[0,1]"), "pid")
+
+
+def test_a_pose_run_replays_and_plots_its_position_and_orientation(tmp_path) -> None:
+    """The replay draws a pose run's position (the arm shows the orientation); the figures
+    give each orientation coordinate its own axis, in radians."""
+    from fttpnn_pin.viz.any_arm import write_figures
+    from fttpnn_pin.viz.replay import plan_replay
+
+    run = simulate(_scenario("ur5", "pose"), "pid", engine="python")
+    run.save(tmp_path / "run")
+    saved = load_run(tmp_path / "run" / "run.npz")
+    plan = plan_replay(saved, fps=30.0)
+    assert plan.desired.shape[1] == 3 and plan.tip.shape[1] == 3 and plan.arm.m == 6
+    written = write_figures({"pid": saved}, tmp_path / "figures")
+    assert {p.name for p in written} >= {f"axis_{i}.png" for i in range(1, 7)}

@@ -91,6 +91,11 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 _SATURATED = ("saturated_fraction", "saturated [%]", "{:.1f}")
+_ROTATION = (
+    ("max_abs_rot_error_after_T", "max|e_rot| t>T [rad]", "{:.3e}"),
+    ("rms_rot_error_after_T", "RMS e_rot t>T [rad]", "{:.3e}"),
+)
+_DRIFT = ("nullspace_drift_max", "null drift [rad]", "{:.3g}")
 
 
 def limit_warnings(summaries: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -127,7 +132,8 @@ def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
     """A plain-text table of summaries, one row per controller (a diverged run says where).
 
     A ``saturated [%]`` column (the share of samples at which the actuator gave the plant
-    another torque than commanded) appears when some run saturated. The last column says
+    another torque than commanded) appears when some run saturated, the orientation error's
+    columns for a pose task, the null-space drift for a redundant arm. The last column says
     whether a real arm could have performed the run (``yes``, ``no:`` and the reasons with
     their worst values, ``?`` for a summary that predates the verdict): a run can hold the
     funnel and still be one no arm could follow (:func:`fttpnn_pin.sim.metrics.feasibility`).
@@ -135,6 +141,10 @@ def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
     columns = _COLUMNS
     if any(s.get("saturated_fraction") for s in summaries):
         columns = (*_COLUMNS[:5], _SATURATED, *_COLUMNS[5:])
+    if any("max_abs_rot_error" in s for s in summaries):  # a pose task's orientation
+        columns = (*columns[:3], *_ROTATION, *columns[3:])
+    if any("nullspace_drift_max" in s for s in summaries):  # a redundant arm
+        columns = (*columns, _DRIFT)
     head = ["controller", *(label for _, label, _ in columns), "feasible"]
     rows: list[list[str]] = []
     notes: dict[int, str] = {}

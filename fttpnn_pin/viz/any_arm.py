@@ -27,11 +27,13 @@ def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
     ax = fig.add_subplot(projection="3d")
     ref = next(iter(runs.values()))
     rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", [0, 1, 2])]
-    ax.plot(*ref.xd.T, color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"])
+    # a pose task's x ends with its orientation: the path is the position's three columns
+    ax.plot(*ref.xd[:, :3].T, color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"])
     for key, run in runs.items():
         step = max(1, run.t.size // MAX_POINTS)
-        ax.plot(*run.x[::step].T, color=PALETTE.get(key, key), lw=1.1, label=LABELS.get(key, key))
-    ax.plot(*ref.x[0], "ko", ms=4, label="start $x(0)$")
+        ax.plot(*run.x[::step, :3].T, color=PALETTE.get(key, key), lw=1.1,
+                label=LABELS.get(key, key))  # fmt: skip
+    ax.plot(*ref.x[0, :3], "ko", ms=4, label="start $x(0)$")
     ax.set(xlabel=f"{rows[0]} [m]", ylabel=f"{rows[1]} [m]", zlabel=f"{rows[2]} [m]")
     ax.legend(fontsize=8, loc="upper left")
     fig.suptitle(f"tip path over {ref.t[-1]:.3g} s (world axes)")
@@ -57,8 +59,13 @@ def write_figures(runs: Mapping[str, Run], out: str | Path) -> list[Path]:
     )
     written = [save(path, folder / "path.png")]
     for i in range(m):
-        title = f"{name}: $x_{i + 1}$ (world {rows[i]}) and its error against the funnel"
-        written.append(save(plot_axis(runs, i, title=title), folder / f"axis_{i + 1}.png"))
+        if i < len(rows):
+            what, unit = f"world {rows[i]}", "m"
+        else:  # a pose's orientation: the error is log3(R_d R^T) about a world axis
+            what, unit = f"rotation about world {_AXIS_NAMES[i - len(rows)]}", "rad"
+        title = f"{name}: $x_{i + 1}$ ({what}) and its error against the funnel"
+        figure = plot_axis(runs, i, title=title, unit=unit)
+        written.append(save(figure, folder / f"axis_{i + 1}.png"))
     written.append(save(plot_torque(runs, title=f"{name}: joint torques"), folder / "torque.png"))
     if "fttpnn" in runs and "Hx_hat" in runs["fttpnn"]:
         title = f"{name}: FTTP-NN estimates of $H_x$, $C_x$, $g_x$ vs. Pinocchio's true values"

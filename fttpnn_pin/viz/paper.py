@@ -82,9 +82,15 @@ def plot_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
     return fig
 
 
-def plot_axis(runs: Mapping[str, Run], axis: int, title: str | None = None) -> Figure:
+def plot_axis(
+    runs: Mapping[str, Run], axis: int, title: str | None = None, unit: str = "m"
+) -> Figure:
     """Figures 4 and 5: x_i and the error e_i = x_di - x_i of each controller, with the funnel;
-    zooms on the transient (first 1.2 T) and on the steady-state band."""
+    zooms on the transient (first 1.2 T) and on the steady-state band.
+
+    Args:
+        unit: the coordinate's unit (``rad`` for a pose task's orientation rows).
+    """
     ref = next(iter(runs.values()))
     i = axis + 1
     transient, steady = spans(ref)
@@ -103,8 +109,8 @@ def plot_axis(runs: Mapping[str, Run], axis: int, title: str | None = None) -> F
     for ax, span in ((ax_t, transient), (ax_s, steady)):
         draw_funnel(ax, ref, axis, span)
         zero_line(ax)
-        ax.set(xlabel="t [s]", ylabel=f"$e_{i} = x_{{d{i}}} - x_{i}$ [m]")
-    ax_x.set(xlabel="t [s]", ylabel=f"$x_{i}$ [m]", title=f"$x_{i}$: desired and tracked")
+        ax.set(xlabel="t [s]", ylabel=f"$e_{i} = x_{{d{i}}} - x_{i}$ [{unit}]")
+    ax_x.set(xlabel="t [s]", ylabel=f"$x_{i}$ [{unit}]", title=f"$x_{i}$: desired and tracked")
     # Room above the curves for the one-row legend, which otherwise sits on the peaks of x_i.
     lo, hi = ax_x.get_ylim()
     ax_x.set_ylim(lo, hi + 0.25 * (hi - lo))

@@ -218,15 +218,21 @@ def plan_replay(run: Run, fps: float = 30.0, speed: float = 1.0) -> ReplayPlan:
     pin.framesForwardKinematics(arm.model, data, q[0])
     offset = data.oMf[arm.tip_frame_id].translation.copy()
     rows = list(arm.rows)
+    # a pose task's last three coordinates are its orientation: the scene draws the position
+    # (the arm itself shows the orientation)
+    x = x[:, : len(rows)]
 
     def embed(points: np.ndarray, base: np.ndarray = offset) -> np.ndarray:
         out = np.tile(base, (len(points), 1))
         out[:, rows] = points
         return out
 
-    xd = np.asarray(run.xd, dtype=float)
+    xd = np.asarray(run.xd, dtype=float)[:, : len(rows)]
     desired = embed(xd[np.all(np.isfinite(xd), axis=1)])
-    lo, hi = (np.asarray(run[k], dtype=float)[:stop][index] for k in ("bound_lo", "bound_hi"))
+    lo, hi = (
+        np.asarray(run[k], dtype=float)[:stop][index][:, : len(rows)]
+        for k in ("bound_lo", "bound_hi")
+    )
     width = hi - lo
     center = scale = None
     if np.all(np.isfinite(width)) and np.all(width > 0):

@@ -54,8 +54,10 @@ def draw_line(points: np.ndarray, color: int, kind: type = mg.Line) -> mg.Object
 
 
 def _funnel_outline(arm: Arm) -> mg.Object:
-    """A unit square (planar arm) or unit cube (3-D arm) in the workspace rows."""
-    corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * arm.m, indexing="ij")).reshape(arm.m, -1).T
+    """A unit square (planar arm) or unit cube (3-D arm) in the workspace rows (a pose task's
+    position rows: the funnel of its orientation is not drawn)."""
+    m = len(arm.rows)
+    corners = np.array(np.meshgrid(*[[-0.5, 0.5]] * m, indexing="ij")).reshape(m, -1).T
     edges = [
         (a, b)
         for a in range(len(corners))
