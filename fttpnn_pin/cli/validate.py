@@ -1,9 +1,11 @@
 """``fttpnn-pin validate``: is this URDF the paper's arm, or what its model is.
 
 ``--params paper`` (default) asks "is this URDF the paper's arm?"; ``--params urdf`` "does
-the paper's form with the URDF's own P, l1, l2, g describe it?", or, for an arm of 3 joints,
-for which the paper has no closed form, "does its model have the properties the controller
-relies on?". The checks are :mod:`fttpnn_pin.validate`.
+the paper's form with the URDF's own P, l1, l2, g describe it?", or, for an arm of 3 or more
+joints, for which the paper has no closed form, "does its model have the properties the
+controller relies on?", in the task ``--task`` names (planar, position, pose; with more
+joints than task coordinates, in the operational-space form). The checks are
+:mod:`fttpnn_pin.validate`.
 
 Two verdicts, and the exit code says which held (:data:`fttpnn_pin.validate.EXIT_CODES`):
 0 the URDF's Pinocchio model is consistent and (where compared) the paper's closed forms
@@ -38,8 +40,9 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "validate")
         choices=("paper", "urdf"),
         default="paper",
         help="paper: is this the paper's arm?  urdf: does the analytic form with "
-        "P, l1, l2 derived from the URDF describe it? (3 joints: model-independent "
-        "checks only) (default paper)",
+        "P, l1, l2 derived from the URDF describe it? (3 or more joints: model-independent "
+        "checks only, in the operational-space form when there are more joints than task "
+        "coordinates) (default paper)",
     )
     parser.add_argument("--json", action="store_true", help="print the report as JSON only")
     parser.epilog = "exit codes: " + "; ".join(

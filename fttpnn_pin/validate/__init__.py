@@ -1,9 +1,11 @@
 """``validate``'s checks: the paper's closed forms against Pinocchio, the properties any arm's
-model must have, their tolerances, one seeded session and its report."""
+model must have (in the operational-space form for an arm with more joints than task
+coordinates), their tolerances, one seeded session and its report."""
 
 from __future__ import annotations
 
 from .closed_forms import CLOSED_FORMS, WORKSPACE_FORMS, ClosedFormChecks
+from .operational import NON_IDENTITIES, POSE_UNITS, NonIdentity, OperationalSpaceProperties
 from .properties import (
     FD_JDOT_STEP,
     FD_Q_STEP,
@@ -11,6 +13,7 @@ from .properties import (
     KinematicsFiniteDifferences,
     WorkspaceModel,
     WorkspaceProperties,
+    central_difference,
 )
 from .report import format_report
 from .session import (
@@ -42,6 +45,8 @@ __all__ = [
     "FD_T_STEP",
     "MAX_COND",
     "MAX_SAMPLES",
+    "NON_IDENTITIES",
+    "POSE_UNITS",
     "Q_RANGE",
     "RTOL",
     "TAU_RANGE",
@@ -49,12 +54,15 @@ __all__ = [
     "CheckRow",
     "ClosedFormChecks",
     "KinematicsFiniteDifferences",
+    "NonIdentity",
+    "OperationalSpaceProperties",
     "ParamRow",
     "ValidationReport",
     "WorkspaceModel",
     "WorkspaceProperties",
     "Worst",
     "amax",
+    "central_difference",
     "finite_or_none",
     "format_report",
     "validate_arm",

@@ -2,9 +2,11 @@
 
 Properties 1 (Hx symmetric positive definite) and 2 (dHx - 2Cx skew, with dHx by finite
 difference along the motion), and eq. (50) on Pinocchio's own motion, for each workspace
-model given (Pinocchio's, and the paper's when it applies); and, for an arm the paper has
-no closed form for, Pinocchio's J and Jdot against finite differences of its own
-kinematics. Used by :func:`fttpnn_pin.validate.session.validate_arm`.
+model given (Pinocchio's, and the paper's when it applies), for an arm with as many task
+coordinates as joints (n > m: :mod:`fttpnn_pin.validate.operational`); and, for an arm the
+paper has no closed form for, Pinocchio's J and Jdot against finite differences of its own
+kinematics (a pose task's angular rows against log3 of the tip's rotation). Used by
+:func:`fttpnn_pin.validate.session.validate_arm`.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 from ..model.arm import Arm
 from .tolerances import FD_ATOL, FD_RTOL, CheckRow, Worst, amax
@@ -24,6 +27,7 @@ __all__ = [
     "KinematicsFiniteDifferences",
     "WorkspaceModel",
     "WorkspaceProperties",
+    "central_difference",
 ]
 
 WorkspaceModel = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -36,7 +40,7 @@ FD_JDOT_STEP = 1e-4  # [s], Jdot: J is cheaper to get right than Hx, so a longer
 FD_Q_STEP = 1e-3  # [rad]
 
 
-def _stencil(at: list[np.ndarray], step: float) -> np.ndarray:
+def central_difference(at: list[np.ndarray], step: float) -> np.ndarray:
     """d/ds f at s = 0 from f(-2h), f(-h), f(h), f(2h): error O(h^4)."""
     return (at[0] - 8.0 * at[1] + 8.0 * at[2] - at[3]) / (12.0 * step)
 
@@ -46,10 +50,12 @@ class WorkspaceProperties:
 
     Args:
         models: name (e.g. "Pinocchio", "analytic") -> that workspace model.
+        units: Hx's units in the report's eigenvalue note ("kg"; a pose's Hx mixes kg,
+            kg m and kg m^2).
     """
 
-    def __init__(self, models: dict[str, WorkspaceModel]) -> None:
-        self.models = models
+    def __init__(self, models: dict[str, WorkspaceModel], units: str = "kg") -> None:
+        self.models, self.units = models, units
         self.sym = {s: Worst(f"Property 1: Hx symmetric, {s}") for s in models}
         self.skew = {s: Worst(f"Property 2: dHx - 2Cx skew, {s}", FD_RTOL, FD_ATOL) for s in models}
         self.eq50 = {s: Worst(f"(50) on aba motion, {s} Hx, Cx, gx") for s in models}
@@ -77,7 +83,7 @@ class WorkspaceProperties:
             self.min_eig[s] = min(self.min_eig[s], float(np.linalg.eigvalsh(Hx + Hx.T)[0] / 2))
             # Hx depends on q only, so its rate along the motion is a difference in q
             at = [model(q + k * FD_T_STEP * dq, dq)[0] for k in (-2, -1, 1, 2)]
-            dHx = _stencil(at, FD_T_STEP)
+            dHx = central_difference(at, FD_T_STEP)
             N = dHx - 2.0 * Cx
             self.skew[s].add(amax(N + N.T), max(amax(dHx), amax(2.0 * Cx)))
             terms = (Hx @ ddx, Cx @ dx, gx)
@@ -93,7 +99,9 @@ class WorkspaceProperties:
             name = f"Property 1: Hx positive definite, {s}"
             rows += [
                 self.sym[s].row(),
-                CheckRow(name, math.nan, math.nan, 0.0, 0.0, ok, f"min eigenvalue {eig:.6g} kg"),
+                CheckRow(
+                    name, math.nan, math.nan, 0.0, 0.0, ok, f"min eigenvalue {eig:.6g} {self.units}"
+                ),
             ]
         rows += [self.skew[s].row() for s in self.models]
         return rows + [self.eq50[s].row() for s in self.models]
@@ -102,7 +110,12 @@ class WorkspaceProperties:
 class KinematicsFiniteDifferences:
     """Pinocchio's J and Jdot against finite differences of its own tip position and J.
 
-    What stands in for the closed forms (57)-(58) when the paper has none for the arm.
+    What stands in for the closed forms (57)-(58) when the paper has none for the arm. A
+    pose task's angular rows have no coordinates to differentiate (log3(R) is no
+    integral of omega), so they are checked against the rotation itself: column i of
+    J_w is d/ds log3(R(q + s e_i) R(q)^T) at s = 0, since R(q + s e_i) = exp3(s omega_i +
+    O(s^2)) R(q) with omega_i = J_w e_i [rad/rad] (the world-frame angular velocity of a
+    unit joint rate).
 
     Args:
         arm: any loaded arm (its own Pinocchio data is used, so the caller's stays intact).
@@ -110,20 +123,49 @@ class KinematicsFiniteDifferences:
 
     def __init__(self, arm: Arm) -> None:
         self.arm, self.data = arm, arm.new_data()
-        self.jac = Worst("J = dx/dq vs finite differences", FD_RTOL, FD_ATOL)
+        if arm.pose:
+            self.jac = Worst("J position rows = dp/dq vs finite diffs", FD_RTOL, FD_ATOL)
+            self.jac_rot = Worst("J angular rows vs FD of log3(R(q) R(q0)^T)", FD_RTOL, FD_ATOL)
+        else:
+            self.jac = Worst("J = dx/dq vs finite differences", FD_RTOL, FD_ATOL)
         self.jdot = Worst("Jdot = dJ/dt vs finite differences", FD_RTOL, FD_ATOL)
 
     def state(self, q: np.ndarray, dq: np.ndarray, J: np.ndarray, Jdot: np.ndarray) -> None:
-        """Check Pinocchio's J [m/rad] and Jdot [m/(rad s)] at (q [rad], dq [rad/s])."""
+        """Check Pinocchio's J [m/rad] and Jdot [m/(rad s)] at (q [rad], dq [rad/s]).
+
+        A pose task's J and Jdot have 6 rows: linear [m/rad], then angular [rad/rad].
+        """
         arm, data = self.arm, self.data
-        columns = []
-        for step in np.eye(arm.n) * FD_Q_STEP:
-            at = [arm.tip_position(data, q + k * step) for k in (-2, -1, 1, 2)]
-            columns.append(_stencil(at, FD_Q_STEP))
-        self.jac.compare(np.column_stack(columns), J)
+        if arm.pose:
+            self._pose_jacobian(q, J)
+        else:
+            columns = []
+            for step in np.eye(arm.n) * FD_Q_STEP:
+                at = [arm.tip_position(data, q + k * step) for k in (-2, -1, 1, 2)]
+                columns.append(central_difference(at, FD_Q_STEP))
+            self.jac.compare(np.column_stack(columns), J)
         at = [arm.kinematics(data, q + k * FD_JDOT_STEP * dq, dq)[2] for k in (-2, -1, 1, 2)]
-        self.jdot.compare(_stencil(at, FD_JDOT_STEP), Jdot)
+        self.jdot.compare(central_difference(at, FD_JDOT_STEP), Jdot)
+
+    def _pose_jacobian(self, q: np.ndarray, J: np.ndarray) -> None:
+        """Position rows from the tip's position, angular rows from log3 of the rotation."""
+        arm, data, fid = self.arm, self.data, self.arm.tip_frame_id
+        pin.framesForwardKinematics(arm.model, data, q)
+        r0_t = data.oMf[fid].rotation.T.copy()
+        linear, angular = [], []
+        for step in np.eye(arm.n) * FD_Q_STEP:
+            p_at, w_at = [], []
+            for k in (-2, -1, 1, 2):
+                pin.framesForwardKinematics(arm.model, data, q + k * step)
+                placement = data.oMf[fid]
+                p_at.append(placement.translation.copy())
+                w_at.append(pin.log3(placement.rotation @ r0_t))
+            linear.append(central_difference(p_at, FD_Q_STEP))
+            angular.append(central_difference(w_at, FD_Q_STEP))
+        self.jac.compare(np.column_stack(linear), J[:3])
+        self.jac_rot.compare(np.column_stack(angular), J[3:])
 
     def rows(self) -> list[CheckRow]:
-        """The J row, then the Jdot row."""
-        return [self.jac.row(), self.jdot.row()]
+        """The J row (a pose: position rows, then angular rows), then the Jdot row."""
+        jac = [self.jac.row(), self.jac_rot.row()] if self.arm.pose else [self.jac.row()]
+        return [*jac, self.jdot.row()]

@@ -34,17 +34,52 @@ def _header(report: ValidationReport) -> list[str]:
     else:
         model = f"none: {_no_closed_form(n)}"
         skipped_for = "Properties 1-2 and (50)"
+    if report.redundant:
+        skipped = (
+            f"skipped     {report.skipped} singular states (sigma_min(J)/sigma_max(J) < "
+            f"{1 / MAX_COND:g}) for Lambda, Cx, gx, Properties 1-2 and (50)"
+        )
+    else:
+        skipped = (
+            f"skipped     {report.skipped} near-singular states (cond J > {MAX_COND:g}) for "
+            + skipped_for
+        )
+    locked = ", ".join(report.locked_joints) or "none"
+    worst_q = ", ".join(f"{v:.3f}" for v in report.worst_sigma_q)
     return [
         f"URDF        {report.urdf} (tip frame '{report.tip_frame}')",
         f"joints      {', '.join(report.joints)}",
+        f"locked      {locked}",
+        f"task        {_task(report)}",
         f"gravity     ({g}) m/s^2",
         f"model       {model}",
         f"states      {report.samples} (seed {report.seed}): q in [-pi, pi)^{n} rad, "
         f"dq in [-{DQ_RANGE:g}, {DQ_RANGE:g})^{n} rad/s, tau in [-{TAU_RANGE:g}, "
         f"{TAU_RANGE:g})^{n} N m",
-        f"skipped     {report.skipped} near-singular states (cond J > {MAX_COND:g}) for "
-        + skipped_for,
+        skipped,
+        f"worst J     sigma_min/sigma_max {report.worst_sigma_ratio:.3g} at state "
+        f"{report.worst_sigma_state}, q = [{worst_q}] rad",
     ]
+
+
+def _task(report: ValidationReport) -> str:
+    """What was validated: the task, its world axes or plane, m and n."""
+    axes = ", ".join("xyz"[r] for r in report.task_rows)
+    if report.task == "planar":
+        what = f"planar: the tip's position in the world {axes.replace(', ', '-')} plane"
+    elif report.task == "pose":
+        what = (
+            f"pose: the tip's position along world {axes} and its orientation (rotation "
+            "vector log3(R), world frame; J's angular rows give omega)"
+        )
+    else:
+        what = f"position: the tip's position along world {axes}"
+    n, m = len(report.joints), report.m
+    if n > m:
+        extra = f"{n - m} redundant: Khatib's operational-space form, Lambda = (J H^-1 J^T)^-1"
+    else:
+        extra = "J square: (51)-(53)"
+    return f"{what}; m = {m} coordinates, n = {n} joints ({extra})"
 
 
 def _no_closed_form(n: int) -> str:
@@ -87,6 +122,15 @@ def format_report(report: ValidationReport) -> str:
             lines += [f"  - {gap}" for gap in report.gaps]
         else:
             lines.append("analytic-form gaps: none")
+    elif report.redundant:
+        lines += [
+            f"{_no_closed_form(len(report.joints))}: model-independent checks only",
+            "  (J and Jdot against finite differences of Pinocchio's own kinematics; Property 1",
+            "  on Lambda = (J H^-1 J^T)^-1, Property 2 on dLambda - 2Cx with Cx = Lambda (J H^-1 C",
+            "  - Jdot) Jbar, Jbar = H^-1 J^T Lambda, and (50) in the forms that hold for n > m)",
+            "",
+            *_non_identities(report),
+        ]
     else:
         lines += [
             f"{_no_closed_form(len(report.joints))}: model-independent checks only",
@@ -95,6 +139,19 @@ def format_report(report: ValidationReport) -> str:
         ]
     lines += ["", *_verdicts(report)]
     return "\n".join(lines)
+
+
+def _non_identities(report: ValidationReport) -> list[str]:
+    """What holds for n = m and not for n > m: measured, not checked (no verdict)."""
+    if not report.non_identities:
+        return ["not identities for n > m: none measured (no regular state)"]
+    lines = [
+        "not identities for n > m, so not checked (relative gap over the regular states):",
+        f"  {'relation':<48} {'min':>9} {'max':>9}  why",
+    ]
+    for gap in report.non_identities:
+        lines.append(f"  {gap.quantity:<48} {gap.min_rel:>9.3g} {gap.max_rel:>9.3g}  {gap.why}")
+    return lines
 
 
 def _failed(report: ValidationReport, about: str) -> int:

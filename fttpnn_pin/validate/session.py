@@ -10,7 +10,15 @@ At seeded random states, drawn uniformly as q in [-pi, pi)^n [rad], dq in [-3, 3
   comparisons cannot see joint damping, for instance;
 - always: Properties 1-2 and eq. (50) on Pinocchio's own motion (aba)
   (:mod:`fttpnn_pin.validate.properties`), for the paper's and Pinocchio's workspace model;
-- always: Pinocchio's J and Jdot against finite differences of its own kinematics.
+- always: Pinocchio's J and Jdot against finite differences of its own kinematics (a pose
+  task's angular rows against log3 of the tip's rotation).
+
+An arm with more joints than task coordinates (n > m, a whole arm's position or pose task)
+has no J^-1: its workspace model is Khatib's operational-space form, and Properties 1-2 and
+(50) are checked in the forms that still hold there, with what does not hold measured and
+reported beside them (:mod:`fttpnn_pin.validate.operational`). States where
+sigma_min(J) / sigma_max(J) < 1 / MAX_COND are singular: counted, the worst reported, and
+left out of every workspace check (never averaged in).
 
 Two verdicts come out (:class:`ValidationReport`): whether the URDF's **Pinocchio model is
 consistent** (its kinematics and dynamics agree with themselves: the finite differences,
@@ -32,6 +40,7 @@ from ..model.arm import Arm
 from ..model.params import analytic_form_gaps, derive_paper_params
 from ..model.workspace import analytic_workspace_dynamics, pinocchio_workspace_dynamics
 from .closed_forms import ClosedFormChecks
+from .operational import POSE_UNITS, NonIdentity, OperationalSpaceProperties
 from .properties import KinematicsFiniteDifferences, WorkspaceModel, WorkspaceProperties
 from .tolerances import CheckRow, finite_or_none
 
@@ -55,7 +64,10 @@ Q_RANGE = math.pi  # [rad]
 DQ_RANGE = 3.0  # [rad/s]
 TAU_RANGE = 50.0  # [N m]
 # (51)-(53) lose up to cond(J)^3 ~ 1e6 of double precision at cond(J) = 100, and the FD of
-# Property 2 a factor cond(J)^5 in truncation, so the workspace checks skip states beyond.
+# Property 2 a factor cond(J)^5 in truncation, so the workspace checks skip states beyond:
+# sigma_min(J) / sigma_max(J) < 1 / MAX_COND is singular (for n > m too, where Lambda =
+# (J H^-1 J^T)^-1 grows like 1 / sigma_min(J)^2). A pose task's J mixes m/rad (position
+# rows) and rad/rad (angular rows), so its ratio depends on the length unit: metres here.
 MAX_COND = 100.0
 _PARAM_NAMES = ("p1", "p2", "p3", "p4", "p5", "l1", "l2", "g")
 ABOUT_MODEL = "model"
@@ -92,7 +104,7 @@ class ValidationReport:
     Attributes:
         urdf: the URDF file checked.
         tip_frame: the controlled frame.
-        joints: names of the arm's (kept) joints, in model order.
+        joints: names of the arm's (kept) joints, in model order (n of them).
         gravity: world gravity [m/s^2].
         params_label: where the closed forms' parameters came from ("paper", "urdf"), or
             what was asked for when there are none.
@@ -100,10 +112,20 @@ class ValidationReport:
             checks only, e.g. for 3 joints).
         samples: number of states drawn.
         seed: seed of the states.
-        skipped: states with cond(J) > MAX_COND, left out of the workspace checks.
+        skipped: singular states, cond(J) = sigma_max(J) / sigma_min(J) > MAX_COND, left
+            out of the workspace checks.
         rows: every check, in report order.
         param_rows: the paper's and the URDF's P, l1, l2, g (empty without closed forms).
         gaps: what the paper's form cannot express in this URDF (failures).
+        task: the arm's task, ``planar``, ``position`` or ``pose`` (:attr:`Arm.task`).
+        task_rows: the world axes (0 = x, 1 = y, 2 = z) of the position coordinates.
+        m: number of task coordinates (6 for a pose).
+        locked_joints: the URDF's joints locked on loading (:attr:`Arm.locked_joints`).
+        worst_sigma_ratio: the smallest sigma_min(J) / sigma_max(J) over all states [-].
+        worst_sigma_state: the index (0-based, in draw order) of that state.
+        worst_sigma_q: its joint angles [rad].
+        non_identities: for n > m, what holds for n = m but not here, with the measured gap
+            (not checks: they count for no verdict); empty for n = m.
     """
 
     urdf: str
@@ -118,6 +140,19 @@ class ValidationReport:
     rows: tuple[CheckRow, ...]
     param_rows: tuple[ParamRow, ...]
     gaps: tuple[str, ...]
+    task: str
+    task_rows: tuple[int, ...]
+    m: int
+    locked_joints: tuple[str, ...]
+    worst_sigma_ratio: float
+    worst_sigma_state: int
+    worst_sigma_q: tuple[float, ...]
+    non_identities: tuple[NonIdentity, ...]
+
+    @property
+    def redundant(self) -> bool:
+        """More joints than task coordinates (n > m): the operational-space checks ran."""
+        return len(self.joints) > self.m
 
     @property
     def consistent(self) -> bool:
@@ -151,6 +186,7 @@ class ValidationReport:
         out["consistent"] = self.consistent
         out["described"] = self.described
         out["exit_code"] = self.exit_code
+        out["redundant"] = self.redundant
         out["rows"] = [{k: finite_or_none(v) for k, v in asdict(r).items()} for r in self.rows]
         for row, src in zip(out["param_rows"], self.param_rows, strict=True):
             row["rel_diff"] = src.rel_diff
@@ -168,19 +204,32 @@ class _Run:
         if params is not None:
             models["analytic"] = lambda q, dq: analytic_workspace_dynamics(q, dq, params)
         models["Pinocchio"] = lambda q, dq: pinocchio_workspace_dynamics(arm, self.data, q, dq)
-        self.properties = WorkspaceProperties(models)
+        self.properties = WorkspaceProperties(models, POSE_UNITS if arm.pose else "kg")
+        # n > m: no J^-1, so the operational-space form's checks replace Properties 1-2, (50)
+        self.operational = OperationalSpaceProperties(arm) if arm.n > arm.m else None
         self.skipped = 0
+        self.worst = (math.inf, -1, np.zeros(arm.n))  # (sigma ratio, state index, q)
+        self.count = 0
 
     def state(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> None:
         arm, data = self.arm, self.data
         H, C, g = arm.joint_dynamics(data, q, dq)
         x, dx, J, Jdot = arm.kinematics(data, q, dq)
-        regular = bool(np.linalg.cond(J) <= MAX_COND)
+        # cond(J) as np.linalg.cond computes it, with the ratio the report shows beside it
+        sigma = np.linalg.svd(J, compute_uv=False)
+        regular = bool(sigma[-1] > 0.0 and sigma[0] / sigma[-1] <= MAX_COND)
+        ratio = float(sigma[-1] / sigma[0]) if sigma[0] > 0.0 else 0.0
+        if ratio < self.worst[0]:
+            self.worst = (ratio, self.count, q.copy())
+        self.count += 1
         if self.closed is not None:
             self.closed.state(q, dq, (x, J, Jdot, H, C, g), regular)
         self.fd.state(q, dq, J, Jdot)
         if not regular:
             self.skipped += 1
+            return
+        if self.operational is not None:
+            self.operational.state(q, dq, tau, (H, C), (J, Jdot), sigma)
             return
         ddq = np.array(arm.forward_dynamics(data, q, dq, tau))
         ddx = J @ ddq + Jdot @ dq
@@ -191,10 +240,13 @@ class _Run:
     def rows(self) -> tuple[CheckRow, ...]:
         closed = [] if self.closed is None else self.closed.rows()
         # the properties come per workspace model: the analytic one's judge the closed forms
-        properties = [
-            replace(r, about=ABOUT_CLOSED_FORMS) if _of_analytic_model(r.quantity) else r
-            for r in self.properties.rows()
-        ]
+        if self.operational is not None:
+            properties = self.operational.rows()
+        else:
+            properties = [
+                replace(r, about=ABOUT_CLOSED_FORMS) if _of_analytic_model(r.quantity) else r
+                for r in self.properties.rows()
+            ]
         return tuple(
             [replace(r, about=ABOUT_CLOSED_FORMS) for r in closed] + self.fd.rows() + properties
         )
@@ -216,10 +268,12 @@ def validate_arm(
 
     Args:
         arm: a planar arm with exactly two revolute joints; any loaded arm when ``params``
-            is None.
+            is None, with any task (``arm.task``) and n >= m joints: for n > m the
+            operational-space checks (:mod:`fttpnn_pin.validate.operational`) replace
+            Properties 1-2 and (50).
         params: the lumped parameters the closed forms use; None for the model-independent
             checks only (J, Jdot by finite differences, Properties 1-2, (50)), the only ones
-            that exist for an arm the paper has no closed form for (3 joints).
+            that exist for an arm the paper has no closed form for (3 or more joints).
         samples: number of random states (> 0).
         seed: seed of numpy's default_rng (>= 0).
         params_label: where params came from, for the report ("paper", "urdf").
@@ -265,4 +319,12 @@ def validate_arm(
         rows=run.rows(),
         param_rows=param_rows,
         gaps=gaps,
+        task=arm.task,
+        task_rows=tuple(arm.rows),
+        m=arm.m,
+        locked_joints=tuple(arm.locked_joints),
+        worst_sigma_ratio=run.worst[0],
+        worst_sigma_state=run.worst[1],
+        worst_sigma_q=tuple(float(v) for v in run.worst[2]),
+        non_identities=() if run.operational is None else run.operational.non_identities(),
     )

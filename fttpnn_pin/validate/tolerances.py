@@ -34,7 +34,10 @@ ATOL = 1e-12
 # rounding like 1e-16 / h (at h = 1e-5 s both stay near 1e-9 relative over cond(J) <= 100),
 # and, for an arm with no closed form, J = dx/dq and Jdot. Measured at 3000 seeded states
 # (seed 0): Property 2 worst 1.5e-9 on the paper's arm, 4.8e-9 on UR5's first three
-# joints; J 5.3e-13, Jdot 6.6e-11. FD_RTOL = 1e-6 keeps a factor 200 or more, while a Cx
+# joints; J 5.3e-13, Jdot 6.6e-11. Whole arms (3000 states, seed 0, n > m in the
+# operational-space form): Property 2 worst 5.9e-10 Panda position, 3.9e-9 Panda pose,
+# 1.0e-9 UR5 position, 6.3e-10 UR5 pose (n = m = 6); J 7.9e-13 (a pose's angular rows by
+# log3: 3.5e-13), Jdot 1.2e-11. FD_RTOL = 1e-6 keeps a factor 200 or more, while a Cx
 # off by a fraction of a percent, or a Jacobian of the wrong frame or rows, fails.
 FD_RTOL = 1e-6
 FD_ATOL = 1e-9
