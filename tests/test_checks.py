@@ -100,7 +100,7 @@ def test_double_pendulum_text_lists_the_gaps_as_failures(capfd):
         (["--joints", "joint1,elbow"], "has no joint 'elbow'; its joints are: joint1, joint2"),
         (["--joints", "joint1,,joint2"], "distinct joint names"),
         (["--joints", "joint1,joint1"], "distinct joint names"),
-        (["--joints", "joint1"], "has 1 joints"),
+        (["--joints", "joint1"], "has 1 joint;"),
         (["--tip-offset", "0,0"], "--tip-offset (= arm.tip_offset) must be three finite numbers"),
         (
             ["--tip-offset", "0,nan,0"],

@@ -55,8 +55,8 @@ def add_arm_options(parser: argparse.ArgumentParser, *, structure: bool = False)
         parser.add_argument(
             "--joints",
             metavar="NAME,NAME,...",
-            help="keep these joints (two or three), lock the others at their neutral angle "
-            "(= arm.joints)",
+            help="keep these joints (default: the tip's chain), lock the others at their "
+            "neutral angle (= arm.joints)",
         )
         parser.add_argument(
             "--task",
