@@ -302,3 +302,43 @@ def test_a_pose_run_replays_and_plots_its_position_and_orientation(tmp_path) -> 
     assert plan.desired.shape[1] == 3 and plan.tip.shape[1] == 3 and plan.arm.m == 6
     written = write_figures({"pid": saved}, tmp_path / "figures")
     assert {p.name for p in written} >= {f"axis_{i}.png" for i in range(1, 7)}
+
+
+def _chain_urdf(path, joints: int) -> str:  # type: ignore[no-untyped-def]
+    """A serial arm of ``joints`` revolute joints alternating about z and y, 0.2 m links."""
+    links = "".join(
+        f'<link name="l{i}"><inertial><origin xyz="0 0 0.1"/><mass value="1"/>'
+        f'<inertia ixx="0.01" iyy="0.01" izz="0.004" ixy="0" ixz="0" iyz="0"/></inertial></link>'
+        for i in range(joints + 1)
+    )
+    chain = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<origin xyz="0 0 {0.0 if i == 0 else 0.2}"/><axis xyz="0 {i % 2} {1 - i % 2}"/>'
+        f'<limit lower="-3" upper="3" effort="100" velocity="5"/></joint>'
+        for i in range(joints)
+    )
+    path.write_text(f'<robot name="chain">{links}{chain}</robot>')
+    return str(path)
+
+
+def test_an_arm_longer_than_the_engine_runs_on_the_python_loop(tmp_path) -> None:
+    """An 8-joint arm is past the compiled engine's fixed capacity (7): auto runs it on the
+    Python loop and says so in the meta; --engine compiled is refused in one line."""
+    from fttpnn_pin.sim.engine import native_module
+
+    urdf = _chain_urdf(tmp_path / "chain8.urdf", 8)
+    arm = load_arm(urdf, tip_frame="l8")
+    q = np.array([0.0, 0.5, 0.0, 0.6, 0.0, 0.5, 0.0, 0.3])
+    c = ",".join(map(str, np.round(arm.tip_position(arm.new_data(), q), 3)))
+    scenario = apply_overrides(paper_scenario(), [
+        f'arm.urdf="{urdf}"', 'arm.tip_frame="l8"', "arm.gravity=[0,0,-9.81]",
+        f"trajectory.centre=[{c}]", "trajectory.radius=0.02", "trajectory.u=[1,0,0]",
+        "trajectory.v=[0,1,0]", f"initial.x0=[{c}]", "initial.dx0=[0,0,0]",
+        "initial.on_path=true", "initial.q_guess=[" + ",".join(map(str, q)) + "]",
+        "timing.duration=0.002", "timing.control_period=1e-4",
+    ])  # fmt: skip
+    run = simulate(scenario, "pid")
+    assert run.meta["engine"] == "python" and run.meta["n"] == 8
+    if native_module()[0] is not None:
+        with pytest.raises(ConfigError, match="holds up to 7 joints"):
+            simulate(scenario, "pid", engine="compiled")

@@ -71,14 +71,15 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
         engine: ``auto``, ``compiled`` or ``python`` (:func:`fttpnn_pin.sim.engine.select`).
     """
     module = select(engine)
-    whole = run.arm.pose or run.arm.n != run.arm.m
-    if module is not None and whole and not hasattr(module.ArmSpec(), "pose"):
-        # an engine built before whole arms: n = m position tasks only
+    if module is not None and not _engine_fits(module, run.arm):
+        # an engine built before whole arms (n = m position tasks only), or a longer arm
+        # than its fixed-size matrices hold: the Python loop runs it, or the request is refused
         if engine == "compiled":
             raise ConfigError(
-                f"the installed compiled engine runs arms with as many joints as position "
-                f"coordinates; this one has {run.arm.n} joints and a {run.arm.task} task: "
-                "rebuild it (pip install -e .) or use --engine python",
+                f"the installed compiled engine cannot run this arm ({run.arm.n} joints, a "
+                f"{run.arm.task} task; it holds up to {getattr(module, 'MAX_DOF', 6)} joints"
+                + ("" if hasattr(module.ArmSpec(), "pose") else " and n = m position tasks")
+                + "): rebuild it (pip install -e .) or use --engine python",
                 key="engine",
             )
         module = None
@@ -93,6 +94,15 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
     if module is not None:
         return _native_loop(run, module, progress)
     return _python_loop(run, progress)
+
+
+def _engine_fits(module: ModuleType, arm: Arm) -> bool:
+    """Whether the compiled engine holds this arm: its joints within ``MAX_DOF``, and a pose
+    or redundant task only on an engine built for whole arms."""
+    whole = arm.pose or arm.n != arm.m
+    if whole and not hasattr(module.ArmSpec(), "pose"):
+        return False
+    return arm.n <= int(getattr(module, "MAX_DOF", 6))
 
 
 def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None) -> LoopResult:
