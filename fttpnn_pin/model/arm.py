@@ -161,7 +161,7 @@ class Arm:
         A pose task's rotational rows are log3(R_d R^T) [rad], R_d = exp3(x_d[3:]) and
         R = exp3(x[3:]): the rotation that takes the tip's orientation to the desired one,
         in the world frame (a difference of rotation vectors is no rotation). Its rate is
-        taken as omega_d - omega (:attr:`fttpnn_pin.control.Measurement.de`), the
+        taken as omega_d - omega (``Measurement.de``, :class:`fttpnn_pin.control.Measurement`), the
         geometric Jacobian's: the true rate is -Jlog3(R_d R^T) omega = -omega - e x omega / 2
         + O(|e|^2) (a fixed R_d), so the choice is exact at e = 0 and off it only turns the
         error's direction: e . de/dt = -e . omega exactly, |e| moves at the chosen rate
