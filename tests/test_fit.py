@@ -88,3 +88,81 @@ def test_an_impossible_radius_is_refused_with_the_fix() -> None:
     with pytest.raises(ConfigError, match="give --centre and --radius"):
         fit_scenario(ASR, radius=0.5)
     assert math.isfinite(fit_scenario(ASR, radius=0.005).mass)
+
+
+# --- whole arms (issue 20) ------------------------------------------------------------------
+
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+Z1 = ArmConfig(
+    urdf="package://example-robot-data/robots/z1_description/urdf/z1.urdf", tip_frame="link06"
+)
+
+
+def test_whole_arm_is_more_joints_than_coordinates_or_a_pose() -> None:
+    from fttpnn_pin.scenario.fit import whole_arm
+
+    assert whole_arm(load_arm(UR5, tip_frame="tool0"))  # 6 joints, position (m = 3)
+    assert whole_arm(load_arm(UR5, tip_frame="tool0", task="pose"))  # 6 = m, but the pose
+    three = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint")
+    assert not whole_arm(load_arm(UR5, tip_frame="tool0", joints=three))
+    assert not whole_arm(arm_for(paper_scenario()))
+
+
+def test_a_whole_arm_starts_inside_its_ranges_above_its_base_with_posture_gains() -> None:
+    from fttpnn_pin.scenario.fit import INNER_SHARE, NULLSPACE_RATE, _above_base
+
+    fit = fit_scenario(Z1)
+    scenario, arm = fit.scenario, arm_for(fit.scenario)
+    assert scenario.arm.task == "position" and arm.locked_joints == ("jointGripper",)
+    q = np.array(scenario.initial.q_guess)
+    lower, upper = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    cut = INNER_SHARE * (upper - lower)
+    assert np.all((q >= lower + cut - 1e-6) & (q <= upper - cut + 1e-6))
+    assert _above_base(arm, arm.new_data(), q)
+    assert np.allclose(arm.tip_position(arm.new_data(), q), scenario.trajectory.centre, atol=1e-4)
+    # the whole lap keeps 0.2 rad inside the angle limits and under half the speed limits
+    path, speed = joint_path(arm, scenario.trajectory, q, 4.0)
+    assert np.all((path >= lower + 0.2) & (path <= upper - 0.2))
+    assert np.all(np.abs(speed) <= 0.5 * arm.model.velocityLimit)
+    H = arm.joint_dynamics(arm.new_data(), q, np.zeros(arm.n))[0]
+    h = np.linalg.eigvalsh(H)[-1]
+    assert scenario.nullspace.kp == pytest.approx(NULLSPACE_RATE**2 * h, rel=1e-2)
+    assert scenario.nullspace.kd == pytest.approx(2 * NULLSPACE_RATE * h, rel=1e-2)
+    assert fit.orientation == ()
+
+
+def test_a_pose_task_holds_the_start_orientation_and_measures_mu_in_kg() -> None:
+    fit = fit_scenario(ArmConfig(urdf=UR5, tip_frame="tool0", task="pose"))
+    scenario = fit.scenario
+    arm = arm_for(scenario)
+    assert arm.pose and scenario.trajectory.orientation_rpy == ()
+    assert scenario.nullspace == paper_scenario().nullspace  # n = m: no null space to hold
+    q_guess = np.array(scenario.initial.q_guess)
+    start = scenario.trajectory.evaluate(np.zeros(1))[0][0]
+    q0 = solve_position(arm, start, q_guess)
+    assert np.allclose(fit.orientation, arm.tip_coordinates(arm.new_data(), q0)[3:], atol=1e-9)
+    paper_arm = load_arm()
+    paper = paper_scenario()
+    q_paper = solve_position(
+        paper_arm, np.asarray(paper.initial.x0), np.asarray(paper.initial.q_guess)
+    )
+    position = load_arm(UR5, tip_frame="tool0", task="position")
+    mu = workspace_inertia_scale(position, q_guess, paper_arm, q_paper)
+    assert fit.mass == pytest.approx(mu, rel=1e-6)  # q_guess is written to 6 decimals
+    assert fit.mass != pytest.approx(
+        workspace_inertia_scale(arm, q_guess, paper_arm, q_paper), rel=1e-3
+    )
+
+
+def test_a_given_centre_on_a_whole_arm_takes_the_position_coordinates() -> None:
+    pose = ArmConfig(urdf=UR5, tip_frame="tool0", task="pose")
+    fit = fit_scenario(pose, centre=(0.4, 0.2, 0.4), radius=0.05, on_path=True)
+    assert fit.scenario.trajectory.centre == (0.4, 0.2, 0.4) and not fit.chosen
+    arm = arm_for(fit.scenario)
+    assert np.allclose(
+        arm.tip_position(arm.new_data(), np.array(fit.scenario.initial.q_guess)),
+        (0.4, 0.2, 0.4),
+        atol=1e-6,
+    )
+    with pytest.raises(ConfigError, match="pose task has 3 position coordinates"):
+        fit_scenario(pose, centre=(0.4, 0.2, 0.4, 0.0, 0.0, 0.0))

@@ -62,3 +62,54 @@ def test_bad_options_are_one_line_and_exit_2(args: list[str], words: str) -> Non
     assert words in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr
     assert result.stdout == ""
+
+
+# --- whole arms (issue 20) ------------------------------------------------------------------
+
+UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
+PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
+
+
+def test_scale_task_pose_writes_a_whole_arm_that_runs(tmp_path: Path) -> None:
+    result = _cli("scale", "--urdf", UR5, "--tip-frame", "tool0", "--task", "pose", "--no-check")
+    assert result.returncode == 0, result.stderr
+    header = [line for line in result.stdout.splitlines() if line.startswith("#")]
+    assert "# Task: pose (m = 6): the tip's position along world x, y, z and its orientation " \
+        "(log3 of R), of tip frame tool0." in header  # fmt: skip
+    assert any(line.startswith("# Joints (n = 6): shoulder_pan_joint,") and
+               line.endswith("; locked: none.") for line in header)  # fmt: skip
+    assert any(line.startswith("# Orientation: held at the start's") for line in header)
+    assert not any("[nullspace] pulls" in line for line in header)  # n = m: none to hold
+    written = scenario_from_dict(tomllib.loads(result.stdout))
+    assert written.arm.task == "pose" and written.trajectory.orientation_rpy == ()
+    assert written.arm.joints == () and written.actuator.torque_limit == "urdf"
+    path = tmp_path / "ur5_pose.toml"
+    path.write_text(result.stdout)
+    run = _cli("simulate", "--config", str(path), "--set", "timing.duration=0.05",
+               "--engine", "python", "--out", str(tmp_path / "r"))  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "e_rot" in run.stdout
+
+
+def test_scale_says_which_joints_the_chain_default_locks() -> None:
+    result = _cli("scale", "--urdf", PANDA, "--tip-frame", "panda_hand", "--no-check")
+    assert result.returncode == 0, result.stderr
+    assert "# Task: position (m = 3): the tip's position along world x, y, z, of tip frame " \
+        "panda_hand." in result.stdout  # fmt: skip
+    assert "; locked: panda_finger_joint1, panda_finger_joint2." in result.stdout
+    assert "# n > m: [nullspace] pulls the 4 free directions to the posture q(0)" in result.stdout
+    written = scenario_from_dict(tomllib.loads(result.stdout))
+    assert written.arm.task == "position" and len(written.initial.q_guess) == 7
+
+
+def test_scale_says_the_plane_of_a_slice() -> None:
+    result = _cli("scale", "--urdf", URDF, "--tip-frame", "EE", "--no-check")
+    assert "# Task: planar (m = 2): the tip's position in the plane of world " in result.stdout
+    assert scenario_from_dict(tomllib.loads(result.stdout)).arm.task == ""  # as it was
+
+
+def test_a_task_the_joints_cannot_do_is_one_line() -> None:
+    result = _cli("scale", "--urdf", URDF, "--tip-frame", "EE", "--task", "position")
+    assert result.returncode == 2 and result.stdout == ""
+    assert "needs at least 3 joints" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

@@ -1,7 +1,8 @@
 """``fttpnn-pin scale``: a complete scenario for your arm, the paper's tuning scaled to it.
 
-    fttpnn-pin scale --urdf ARM.urdf [--tip-frame F] [--centre C1,C2[,C3] --radius R]
-        [--centre-start] [--actuator-preset NAME] [--no-check] > my.toml
+    fttpnn-pin scale --urdf ARM.urdf [--tip-frame F] [--task planar|position|pose]
+        [--centre C1,C2[,C3] --radius R] [--centre-start] [--actuator-preset NAME]
+        [--no-check] > my.toml
 
 The gain-scaling rule of docs/your-arm.md as a command (:func:`fttpnn_pin.scenario.fit`):
 a reference circle (chosen when not given), mu measured at x(0), funnel and gains scaled, the
@@ -11,7 +12,12 @@ limits (``--centre-start``: the paper's start at its centre). A check run of FTT
 (:func:`fttpnn_pin.sim.period.stable_period`) tries the written control period and, if the
 loop diverges or leaves its funnel there, halves it until it holds: the scenario gets that
 period, and stderr one line saying so. The TOML goes to stdout (``--config my.toml`` runs
-it); what was measured goes into its header comments.
+it); what was measured goes into its header comments, with the task, the tip frame, its axes
+and the joints kept and locked.
+
+A whole arm (all the joints of its chain by default, more than the task's coordinates, or
+``--task pose``) gets a start well inside its joint ranges, ``[nullspace]`` gains sized to
+it when n > m, and for a pose the start's orientation held (docs/your-arm.md, "Whole arms").
 """
 
 from __future__ import annotations
@@ -21,9 +27,12 @@ import dataclasses
 import math
 import sys
 
+import numpy as np
+import pinocchio as pin
+
 from ..errors import ConfigError
 from ..scenario.core import Scenario, apply_overrides
-from ..scenario.fit import fit_scenario
+from ..scenario.fit import Fit, fit_scenario
 from ..scenario.parts import ArmConfig
 from ..scenario.presets import PRESETS
 from ..scenario.toml_text import scenario_to_toml
@@ -125,10 +134,17 @@ def run(args: argparse.Namespace) -> int:
     effort = ", ".join("none" if e is None else f"{e:g}" for e in fit.effort)
     header = (
         f"Written by fttpnn-pin scale for {config.urdf or 'the paper arm'}.\n"
-        f"The paper's funnel and gains scaled by s = {fit.length:.4g} (the circle's radius over "
+        + _task_lines(fit, scenario)
+        + f"The paper's funnel and gains scaled by s = {fit.length:.4g} (the circle's radius over "
         f"the paper's 0.5 m)\nand mu = {fit.mass:.4g} (workspace inertia at x(0) over the paper "
         f"arm's; docs/your-arm.md).\nURDF effort limits [N m]: {effort}."
         + (" The circle was chosen here: check it fits your task." if fit.chosen else "")
+        + (
+            "\nAlong one lap of it every joint keeps 0.2 rad inside its URDF angle limits and "
+            "under half its URDF speed limit."
+            if fit.chosen
+            else ""
+        )
         + (
             "\nStarts on the circle (initial.on_path; --centre-start for the paper's start)."
             if fit.on_path
@@ -139,6 +155,42 @@ def run(args: argparse.Namespace) -> int:
     )
     print(scenario_to_toml(scenario, header), end="")
     return 0
+
+
+def _task_lines(fit: Fit, scenario: Scenario) -> str:
+    """The header's first lines: what is controlled, by which joints, and (a whole arm) the
+    null-space term and the orientation held."""
+    arm = fit.arm
+    if arm is None:
+        return ""
+    axes = ", ".join("xyz"[r] for r in arm.rows)
+    what = {
+        "planar": f"the tip's position in the plane of world {axes}",
+        "position": f"the tip's position along world {axes}",
+        "pose": f"the tip's position along world {axes} and its orientation (log3 of R)",
+    }[arm.task]
+    joints = ", ".join(arm.model.names[1:])
+    locked = ", ".join(arm.locked_joints) or "none"
+    lines = [
+        f"Task: {arm.task} (m = {arm.m}): {what}, of tip frame {arm.tip_frame}.",
+        f"Joints (n = {arm.n}): {joints}; locked: {locked}.",
+    ]
+    if arm.n > arm.m:
+        ns = scenario.nullspace
+        lines.append(
+            f"n > m: [nullspace] pulls the {arm.n - arm.m} free directions to the posture q(0): "
+            f"kp = {ns.kp:g} N m/rad, kd = {ns.kd:g} N m s/rad (1 Hz, critically damped on the "
+            "heaviest joint motion), through a kinematic projector (docs/your-arm.md)."
+        )
+    if fit.orientation:
+        rpy = pin.rpy.matrixToRpy(pin.exp3(np.asarray(fit.orientation)))
+        f = scenario.funnel
+        lines.append(
+            "Orientation: held at the start's (trajectory.orientation_rpy empty: roll, pitch, "
+            f"yaw = {', '.join(f'{a:.4g}' for a in rpy)} rad); its funnel beta_0_rot = "
+            f"{f.beta_0_rot:g} rad to beta_inf_rot = {f.beta_inf_rot:g} rad."
+        )
+    return "".join(line + "\n" for line in lines)
 
 
 def _tried(check: PeriodCheck) -> str:
