@@ -23,6 +23,7 @@ from .results import Run
 
 __all__ = [
     "BAND",
+    "CHATTER_DEADBAND",
     "CHATTER_HZ_MAX",
     "Divergence",
     "EstimateErrors",
@@ -202,16 +203,25 @@ def limit_metrics(run: Run) -> LimitMetrics:
     )
 
 
-def chatter_hz(tau: np.ndarray, duration: float) -> float:
+CHATTER_DEADBAND = 1e-4
+"""A torque within this share of its joint's URDF effort limit counts as zero for
+:func:`chatter_hz` [-]: a joint carrying 1e-14 N m of rounding (a wrist the computed torque
+leaves idle) flips sign at every sample, and no motor would notice. 1e-4 of a UR5 wrist's
+28 N m is 2.8 mN m, far under any switching amplitude Es sgn(r) makes; a joint without an
+effort limit has no deadband (the paper's arm: its verdicts are as before)."""
+
+
+def chatter_hz(tau: np.ndarray, duration: float, deadband: float | np.ndarray = 0.0) -> float:
     """How often the torque reverses: the most, over joints, of sign changes per second.
 
     A change is strictly positive to strictly negative or back; zeros are skipped (+, 0, -
     is one change, +, 0, + none), so a torque resting at 0 between two pushes the same way
-    is not chatter.
+    is not chatter. |tau_i| <= ``deadband`` counts as zero.
 
     Args:
         tau: (N, n) the applied torque at the control instants [N m].
         duration: the run's length [s].
+        deadband: per joint (or one for all) [N m] (:data:`CHATTER_DEADBAND`).
 
     Returns:
         max_i (sign changes of tau_i) / duration [1/s]; 0 for a run of no length.
@@ -219,7 +229,8 @@ def chatter_hz(tau: np.ndarray, duration: float) -> float:
     if duration <= 0:
         return 0.0
     worst = 0
-    for column in np.sign(tau).T:
+    signs_all = np.where(np.abs(tau) <= deadband, 0.0, np.sign(tau))
+    for column in signs_all.T:
         signs = column[column != 0]
         worst = max(worst, int(np.count_nonzero(signs[1:] != signs[:-1])))
     return worst / duration
@@ -287,7 +298,8 @@ def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetr
     Infeasible for ``velocity`` when some |dq_i| exceeded the URDF's velocity limit,
     ``position`` when some q_i went past a URDF position limit, ``torque`` when the APPLIED
     |tau_i| exceeded the URDF's effort limit (a saturating actuator at that limit passes),
-    ``chatter`` when :func:`chatter_hz` exceeds :func:`chatter_limit`. Each check applies only
+    ``chatter`` when :func:`chatter_hz` (a deadband of :data:`CHATTER_DEADBAND` of the effort
+    limit) exceeds :func:`chatter_limit`. Each check applies only
     where the URDF has the limit (the paper's arm has none: only chatter is checked there).
 
     Args:
@@ -302,7 +314,9 @@ def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetr
     limits = limit_metrics(run) if limits is None else limits
     ts = run.control_period
     duration = float(run.t[-1] - run.t[0])
-    chatter = chatter_hz(run.tau, duration)
+    effort = _limit(run.meta, "effort", run.tau.shape[1])
+    deadband = np.where(np.isfinite(effort), CHATTER_DEADBAND * effort, 0.0)
+    chatter = chatter_hz(run.tau, duration, deadband)
     ceiling = chatter_limit(run.meta.get("scenario") or {})
     torque = _worst_applied_torque_ratio(run)
     reasons: list[Infeasibility] = []
