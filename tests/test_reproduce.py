@@ -106,7 +106,7 @@ def test_every_run_and_figure_is_written(serial: tuple[Path, str, Path, Path]) -
         assert pixels.std() > 0.05, f"{name} is (nearly) one colour"
         assert (figs / name).read_bytes() == path.read_bytes()
     html = (out / "report.html").read_text()
-    assert html.count("<table>") == 5 and all(f'src="{n}"' in html for n in FIGURES)
+    assert html.count("<table>") == 6 and all(f'src="{n}"' in html for n in FIGURES)
 
 
 def test_robustness_table_holds_the_summaries_numbers(
@@ -132,6 +132,27 @@ def test_robustness_table_holds_the_summaries_numbers(
         s = summaries[case.run]
         if not s["diverged"]:
             assert s["peak_torque"] <= case.value
+
+
+def test_whole_arm_table_holds_the_summaries_numbers(
+    serial: tuple[Path, str, Path, Path],
+) -> None:
+    """Every joint of the UR5 (position and pose) and the Panda: the table is the summaries'."""
+    out = serial[0]
+    title = "Whole arms: every joint, redundancy and the pose task"
+    rows = _table((out / "report.md").read_text(), title)
+    summaries = _summaries(out)
+    assert len(rows) == len(PLAN.whole_arms) == 12
+    for case, row in zip(PLAN.whole_arms, rows, strict=True):
+        s = summaries[case.run]
+        assert (row["arm and task"], row["controller"]) == (case.arm, case.controller)
+        if s["diverged"]:
+            assert row["status"].startswith("diverged at t = ")
+            continue
+        assert float(row["peak tau_cmd [N m]"]) == pytest.approx(s["peak_torque_cmd"], rel=1e-3)
+        pose = "pose" in case.arm
+        assert (row["max|e_rot| t>=T [rad]"] != "-") == (pose and s["duration"] > 1.0)
+        assert (row["null drift [rad]"] != "-") == (not pose)
 
 
 def test_replay_page_is_written_next_to_the_figures(serial: tuple[Path, str, Path, Path]) -> None:
