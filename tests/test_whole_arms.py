@@ -10,6 +10,7 @@ and what is refused before a run starts.
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pinocchio as pin
@@ -359,3 +360,26 @@ def test_a_torque_of_rounding_is_no_chatter() -> None:
     assert chatter_hz(tau, 1.0, deadband) == 0.0
     tau[:, 1] = 0.5 * (-1.0) ** t
     assert chatter_hz(tau, 1.0, deadband) == 999.0
+
+
+@pytest.mark.parametrize("base", ["ur5", "ur5_pose"])
+def test_a_whole_arm_study_resumes_from_its_own_summaries(base: str, tmp_path) -> None:
+    """A pose's orientation keys and a redundant arm's drift are in their summaries only:
+    a rerun takes both kinds of summary as finished (and a position run's, without them)."""
+    import io
+
+    from fttpnn_pin.study.campaign import run_study
+    from fttpnn_pin.study.executors import InProcess
+    from fttpnn_pin.study.study_file import load_study
+
+    path = tmp_path / "s.toml"
+    path.write_text(f'[study]\nname = "w"\nbase = "{base}"\ncontrollers = ["pid"]\nseeds = 2\n'
+                    "duration = 0.01\n")  # fmt: skip
+    spec = load_study(path)
+    out = tmp_path / "out"
+    assert run_study(spec, out, InProcess(), stream=io.StringIO())["ran"] == 2
+    summary = json.loads(next((out / "runs").glob("*/summary.json")).read_text())
+    assert ("max_abs_rot_error" in summary) == (base == "ur5_pose")
+    assert ("nullspace_drift_max" in summary) == (base == "ur5")
+    again = run_study(spec, out, InProcess(), stream=io.StringIO())
+    assert (again["ran"], again["skipped"]) == (0, 2)

@@ -28,7 +28,7 @@ from .._version import __version__
 from ..errors import ConfigError
 from ..files import KINDS, atomic_write_text, check_output_folder, json_text, write_marker
 from ..scenario.core import scenario_to_dict
-from ..sim.metrics import Divergence, RunSummary
+from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
 from .executors import DaskExecutor, InProcess, LocalPool, Task
 from .expand import StudyRun, estimate_wall, expand, total_steps
@@ -55,9 +55,17 @@ LARGE_RUNS = 10_000
 """Plans of more runs than this ask for ``--yes`` (:func:`announce`)."""
 LARGE_WALL = 3600.0
 """Plans estimated to take longer than this [s] ask for ``--yes`` (:func:`announce`)."""
+_TASK_KEYS: dict[str, Any] = {
+    **typing.get_type_hints(RotationMetrics),
+    **typing.get_type_hints(NullspaceMetrics),
+}
+"""Summary keys only some tasks have (a pose's orientation error, a redundant arm's drift):
+checked when present, required of none."""
 _STATUS_HINTS: dict[str, dict[str, Any]] = {
-    # ok: every key RunSummary declares (required or not: this version writes them all)
-    "ok": {**typing.get_type_hints(RunSummary), "diverged": None, "failed": None},
+    # ok: every key RunSummary declares (required or not: this version writes them all),
+    # except those of some tasks only
+    "ok": {**{k: v for k, v in typing.get_type_hints(RunSummary).items() if k not in _TASK_KEYS},
+           "diverged": None, "failed": None},
     # diverged: the fields of sim.metrics.scenario_divergence, which has no type of its own
     "diverged": {"controller": str, "control_period": float, "plant_substeps": int,
                  "duration": float, "preset_time": float, "diverged": Divergence,
@@ -113,6 +121,9 @@ def summary_problem(summary: Any, run: StudyRun) -> str | None:
         if key not in summary:
             return f"{status} but no {key}"
         if not _conforms(summary[key], hint):
+            return f"{key} = {summary[key]!r} is not {hint}"
+    for key, hint in _TASK_KEYS.items():
+        if key in summary and not _conforms(summary[key], hint):
             return f"{key} = {summary[key]!r} is not {hint}"
     return None
 
