@@ -383,3 +383,20 @@ def test_a_whole_arm_study_resumes_from_its_own_summaries(base: str, tmp_path) -
     assert ("nullspace_drift_max" in summary) == (base == "ur5")
     again = run_study(spec, out, InProcess(), stream=io.StringIO())
     assert (again["ran"], again["skipped"]) == (0, 2)
+
+
+def test_simulate_says_which_joints_it_locked(tmp_path) -> None:
+    """The Panda's fingers, off the chain to the hand, are locked: the command says so."""
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-m", "fttpnn_pin", "simulate", "--config", "panda", "--duration",
+         "0.002", "--controller", "pid", "--out", str(tmp_path / "p")],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert (
+        "arm: 7 joints, a position task (m = 3) of panda_hand; locked: panda_finger_joint1, "
+        "panda_finger_joint2" in done.stderr
+    )

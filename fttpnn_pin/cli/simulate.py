@@ -212,6 +212,12 @@ def run_controllers(args: argparse.Namespace, names: Sequence[str], per_controll
     arm = arm_for(scenario)
     prepared = {name: prepare(scenario, name, arm) for name in names}
     check_memory(scenario, arm, runs=len(names) if args.plot else 1)
+    if arm.locked_joints:  # what was not simulated, said before the runs
+        print(
+            f"arm: {arm.n} joints, a {arm.task} task (m = {arm.m}) of {arm.tip_frame}; locked: "
+            f"{', '.join(arm.locked_joints)}",
+            file=sys.stderr,
+        )
     summaries, runs = [], {}
     with staged_folder(out, f"fttpnn-pin {args.command}") as stage:
         for name in names:
