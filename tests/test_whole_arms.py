@@ -347,19 +347,22 @@ def test_an_arm_longer_than_the_engine_runs_on_the_python_loop(tmp_path) -> None
 
 def test_a_torque_of_rounding_is_no_chatter() -> None:
     """CTC leaves a UR5 wrist at 1e-14 N m of rounding, flipping sign at every sample: under
-    the deadband (1e-4 of the joint's effort limit) that is no chatter; a real switching
-    torque of 0.5 N m still is."""
+    the deadband (1e-9 of the run's peak torque) that is no chatter; a real switching
+    torque of 0.5 N m still is, and so is a whole CTC pose run's verdict: feasible."""
     from fttpnn_pin.sim.metrics import CHATTER_DEADBAND, chatter_hz
 
     t = np.arange(1000)
     tau = np.zeros((1000, 2))
     tau[:, 0] = 3e-14 * (-1.0) ** t  # rounding
     tau[:, 1] = 10.0 + 0.0 * t  # a steady push
-    deadband = CHATTER_DEADBAND * np.array([28.0, 150.0])
+    deadband = CHATTER_DEADBAND * 52.0
     assert chatter_hz(tau, 1.0) == 999.0  # without the deadband: every sample
     assert chatter_hz(tau, 1.0, deadband) == 0.0
     tau[:, 1] = 0.5 * (-1.0) ** t
     assert chatter_hz(tau, 1.0, deadband) == 999.0
+    run = simulate(_scenario("ur5", "pose", "timing.duration=0.05"), "ctc", engine="python")
+    summary = summarize(run)
+    assert summary["chatter_hz"] < 100 and summary["feasible"], summary["infeasible"]
 
 
 @pytest.mark.parametrize("base", ["ur5", "ur5_pose"])

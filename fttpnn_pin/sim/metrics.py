@@ -203,12 +203,13 @@ def limit_metrics(run: Run) -> LimitMetrics:
     )
 
 
-CHATTER_DEADBAND = 1e-4
-"""A torque within this share of its joint's URDF effort limit counts as zero for
-:func:`chatter_hz` [-]: a joint carrying 1e-14 N m of rounding (a wrist the computed torque
-leaves idle) flips sign at every sample, and no motor would notice. 1e-4 of a UR5 wrist's
-28 N m is 2.8 mN m, far under any switching amplitude Es sgn(r) makes; a joint without an
-effort limit has no deadband (the paper's arm: its verdicts are as before)."""
+CHATTER_DEADBAND = 1e-9
+"""A torque within this share of the run's largest applied |tau| counts as zero for
+:func:`chatter_hz` [-]: rounding, not a torque. A joint the computed torque leaves idle (a
+UR5 wrist on the pose task) carries 3e-14 N m that flips sign at every sample; 1e-9 of that
+run's 52 N m peak is 5e-8 N m. Relative to the run, not to a URDF's effort (the paper's URDF
+says 1e5 N m, a placeholder): a real switching torque, Es sgn(r) of 0.5 N m, is 10^7 times
+larger, so no verdict on a real reversal moves."""
 
 
 def chatter_hz(tau: np.ndarray, duration: float, deadband: float | np.ndarray = 0.0) -> float:
@@ -221,7 +222,8 @@ def chatter_hz(tau: np.ndarray, duration: float, deadband: float | np.ndarray = 
     Args:
         tau: (N, n) the applied torque at the control instants [N m].
         duration: the run's length [s].
-        deadband: per joint (or one for all) [N m] (:data:`CHATTER_DEADBAND`).
+        deadband: per joint (or one for all) [N m]; :func:`feasibility` takes
+            :data:`CHATTER_DEADBAND` of the run's largest |tau|.
 
     Returns:
         max_i (sign changes of tau_i) / duration [1/s]; 0 for a run of no length.
@@ -298,8 +300,8 @@ def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetr
     Infeasible for ``velocity`` when some |dq_i| exceeded the URDF's velocity limit,
     ``position`` when some q_i went past a URDF position limit, ``torque`` when the APPLIED
     |tau_i| exceeded the URDF's effort limit (a saturating actuator at that limit passes),
-    ``chatter`` when :func:`chatter_hz` (a deadband of :data:`CHATTER_DEADBAND` of the effort
-    limit) exceeds :func:`chatter_limit`. Each check applies only
+    ``chatter`` when :func:`chatter_hz` (rounding-level torques, under :data:`CHATTER_DEADBAND`
+    of the run's peak, taken as zero) exceeds :func:`chatter_limit`. Each check applies only
     where the URDF has the limit (the paper's arm has none: only chatter is checked there).
 
     Args:
@@ -314,9 +316,8 @@ def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetr
     limits = limit_metrics(run) if limits is None else limits
     ts = run.control_period
     duration = float(run.t[-1] - run.t[0])
-    effort = _limit(run.meta, "effort", run.tau.shape[1])
-    deadband = np.where(np.isfinite(effort), CHATTER_DEADBAND * effort, 0.0)
-    chatter = chatter_hz(run.tau, duration, deadband)
+    peak = float(np.max(np.abs(run.tau))) if run.tau.size else 0.0
+    chatter = chatter_hz(run.tau, duration, CHATTER_DEADBAND * peak)
     ceiling = chatter_limit(run.meta.get("scenario") or {})
     torque = _worst_applied_torque_ratio(run)
     reasons: list[Infeasibility] = []
