@@ -5,7 +5,8 @@ scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T 
 10-11), the control-period study (FTTP-NN and PID at half and double the period, and
 with twice the plant substeps), and, beyond the paper, the four controllers with a payload
 landing on the tip, the paper's continuous-time setting and the real-arm robustness cases
-(:mod:`fttpnn_pin.study.robustness`); and says how the studies use them. Nothing here runs.
+(:mod:`fttpnn_pin.study.robustness`), the whole arms (:mod:`fttpnn_pin.study.whole_arms`);
+and says how the studies use them. Nothing here runs.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from ..control.registry import COMPARED, PAPER_CONTROLLERS, REGISTRY
 from ..scenario.core import Scenario
 from .execute import RunSpec
 from .robustness import RobustCase, robustness_cases
+from .whole_arms import WholeArmCase, whole_arm_cases
 
 __all__ = [
     "CONTINUOUS",
@@ -63,6 +65,7 @@ class Plan:
         eta_sweep_continuous: the eta sweep in continuous time.
         T_sweep_continuous: the T sweep in continuous time.
         robustness: the real-arm cases (:mod:`fttpnn_pin.study.robustness`).
+        whole_arms: the whole-arm cases (:mod:`fttpnn_pin.study.whole_arms`).
     """
 
     runs: tuple[RunSpec, ...]
@@ -74,6 +77,7 @@ class Plan:
     eta_sweep_continuous: tuple[tuple[float, str], ...] = ()
     T_sweep_continuous: tuple[tuple[float, str], ...] = ()
     robustness: tuple[RobustCase, ...] = ()
+    whole_arms: tuple[WholeArmCase, ...] = ()
 
     def continuous_summaries(self, summaries: Mapping[str, Any]) -> dict[str, Any]:
         """The continuous-time runs' summaries under the names the claims read: ``fttpnn``,
@@ -150,7 +154,9 @@ def paper_plan(base: Scenario) -> Plan:
             target.append((value, cont))
     robust, robust_runs = robustness_cases()
     runs.extend(robust_runs)
+    whole, whole_runs = whole_arm_cases()
+    runs.extend(whole_runs)
     return Plan(
         tuple(runs), tuple(eta_sweep), tuple(T_sweep), tuple(cases), tuple(payload),
-        tuple(continuous), tuple(sweeps[0]), tuple(sweeps[1]), robust,
+        tuple(continuous), tuple(sweeps[0]), tuple(sweeps[1]), robust, whole,
     )  # fmt: skip

@@ -31,6 +31,7 @@ from .plan import PAYLOAD, Plan, paper_plan
 from .progress import RunProgress
 from .render import generated_block, render, splice_generated
 from .robustness import robustness_table
+from .whole_arms import whole_arm_table
 
 __all__ = ["reproduce"]
 
@@ -253,6 +254,7 @@ def _reproduce_into(
         report.period_table(plan.period_cases, summaries),
         report.convergence_table(compared),
         robustness_table(plan.robustness, summaries),
+        whole_arm_table(plan.whole_arms, summaries),
     ]
     info = {
         "command": command,
