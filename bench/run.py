@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/run.py [--duration S] [--controllers fttpnn pid ...] [--repeat N]
                                   [--no-scipy] [--reproduce] [--study]
-                                  [--chain-controller NAME] [--chain-only]
+                                  [--chain-controller NAME] [--chain-only] [--whole-only]
 
 Prints, in one run:
 
@@ -16,6 +16,8 @@ Prints, in one run:
 3. the actuator chain: the cost per step of every chain stage (rate limit, saturation,
    speed-torque envelope, lag) with the plant's armature and friction on, against the same
    run with them off, compiled, PID (``--chain-controller``) on the paper arm;
+   then the whole arms (``--whole-only`` alone): the shipped UR5 (position + null space,
+   pose) and Panda, compiled and Python cost per step against their own Python-ABA floor;
 4. the cold start: a fresh ``python -m fttpnn_pin simulate`` of 0.01 s, imports included;
 5. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``;
 6. with ``--study``: a 20-run study on 1 and 2 local processes and a 2-worker Dask
@@ -44,11 +46,13 @@ from fttpnn_pin.sim.continuous import reference_point
 from fttpnn_pin.sim.setup import prepare
 
 
-def aba_floor(calls: int) -> float:
-    """Wall time [s] of ``calls`` bare ABA calls on the paper arm from Python."""
-    arm = arm_for(paper_scenario())
+def aba_floor(calls: int, scenario: Scenario | None = None) -> float:
+    """Wall time [s] of ``calls`` bare ABA calls from Python on the scenario's arm (default:
+    the paper's)."""
+    arm = arm_for(scenario or paper_scenario())
     model, data = arm.model, arm.new_data()
-    q, v, tau = np.array([0.1, 1.5]), np.array([0.2, -0.1]), np.array([1.0, 2.0])
+    rng = np.random.default_rng(0)
+    q, v, tau = (rng.uniform(-1, 1, arm.n) for _ in range(3))
     start = time.perf_counter()
     for _ in range(calls):
         pin.aba(model, data, q, v, tau)
@@ -128,6 +132,7 @@ def main() -> None:
     parser.add_argument(
         "--study", action="store_true", help="also time a 20-run study on 1, 2 and Dask workers"
     )
+    parser.add_argument("--whole-only", action="store_true", help="only the whole arms")
     args = parser.parse_args()
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={args.duration!r}"])
     simulate(apply_overrides(scenario, ["timing.duration=0.01"]), "fttpnn")  # imports
@@ -135,6 +140,9 @@ def main() -> None:
     aba_calls = steps * 4 * scenario.timing.plant_substeps
     if args.chain_only:
         chain_cost(scenario, args.chain_controller, args.repeat)
+        return
+    if args.whole_only:
+        whole_arms(args.duration, args.repeat)
         return
 
     print(f"== sampled mode: {args.duration:g} s at Ts = 0.05 ms, {steps} steps, {aba_calls} ABA")
@@ -172,6 +180,7 @@ def main() -> None:
         print(f"compiled / scipy: {s_wall / wall:.1f}x faster")
 
     chain_cost(scenario, args.chain_controller, args.repeat)
+    whole_arms(args.duration, args.repeat)
 
     with tempfile.TemporaryDirectory() as tmp:
         started = time.perf_counter()
@@ -190,6 +199,36 @@ def main() -> None:
             print(f"== reproduce --jobs 2: {time.perf_counter() - started:.1f} s")
         if args.study:
             study_speedup(Path(tmp), args.duration)
+
+
+WHOLE = ("ur5", "ur5_pose", "panda")
+"""The shipped whole arms: UR5 (6 joints, position + null space; pose) and Panda (7)."""
+
+
+def whole_arms(duration: float, repeat: int) -> None:
+    """Cost per step of the whole arms' loops, compiled and Python, against the floor of as
+    many bare ``pinocchio.aba`` calls on the same arm from Python, at each scenario's own
+    period (its URDF limits on, the start on the path)."""
+    from fttpnn_pin import load_scenario
+
+    print("== whole arms (compiled vs the Python loop vs the Python-ABA floor, FTTP-NN and PID)")
+    print(f"{'scenario':>9} {'n':>2} {'m':>2} {'controller':>10}  {'us/step':>8}  "
+          f"{'python':>8}  {'floor':>7}  {'/ floor':>7}  {'python /':>8}")  # fmt: skip
+    for name in WHOLE:
+        base = load_scenario(name)
+        scenario = apply_overrides(base, [f"timing.duration={duration!r}"])
+        steps = scenario.timing.steps
+        calls = steps * 4 * scenario.timing.plant_substeps
+        floor = aba_floor(calls, scenario) / steps * 1e6
+        arm = arm_for(scenario)
+        short = apply_overrides(scenario, [f"timing.duration={duration / 20!r}"])
+        for controller in ("fttpnn", "pid"):
+            wall = min(simulate(scenario, controller, engine="compiled").wall_time or 0.0
+                       for _ in range(repeat)) / steps * 1e6  # fmt: skip
+            py = simulate(short, controller, engine="python").wall_time or 0.0
+            py = py / short.timing.steps * 1e6
+            print(f"{name:>9} {arm.n:>2} {arm.m:>2} {controller:>10}  {wall:8.2f}  {py:8.1f}  "
+                  f"{floor:7.2f}  {wall / floor:7.2f}  {py / wall:8.1f}")  # fmt: skip
 
 
 STUDY = """[study]

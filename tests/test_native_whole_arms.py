@@ -11,8 +11,9 @@ import os
 import numpy as np
 import pinocchio as pin
 import pytest
+from whole_arm_helpers import PANDA_Q, whole_arm, whole_arm_scenario
 
-from fttpnn_pin import apply_overrides, load_arm, paper_scenario, simulate
+from fttpnn_pin import apply_overrides, simulate
 from fttpnn_pin.control import (
     ComputedTorqueController,
     FttpnnController,
@@ -33,23 +34,15 @@ pytestmark = pytest.mark.skipif(
     reason=f"compiled engine not installed: {why}",
 )
 
-UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
-PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 # The wrist turned so the tool's rotation vector is near pi/2 and not near pi (as at
 # tests/test_whole_arms.py's (.., -1.57, 0)): near pi, log3 loses digits (exp3(log3(R)) is
 # off by 1e-14 at 3.06 rad), and a run's x_rot with them, in either engine alike.
 UR5_Q = (0.0, -1.2, 1.5, -1.9, 1.57, 0.0)
-PANDA_Q = (0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8)
 ARMS = [("ur5", "position"), ("ur5", "pose"), ("panda", "position"), ("panda", "pose")]
-_loaded: dict[tuple[str, str], object] = {}
 
 
 def _arm(which: str, task: str):  # type: ignore[no-untyped-def]
-    """UR5 to tool0 (6 joints), Panda to its hand (7 joints, the fingers locked); loaded once."""
-    if (which, task) not in _loaded:
-        urdf, tip = (UR5, "tool0") if which == "ur5" else (PANDA, "panda_hand")
-        _loaded[which, task] = load_arm(urdf, tip_frame=tip, task=task)
-    return _loaded[which, task]
+    return whole_arm(which, task)
 
 
 def _home(which: str) -> np.ndarray:
@@ -57,23 +50,8 @@ def _home(which: str) -> np.ndarray:
 
 
 def _scenario(which: str, task: str, *extra: str):  # type: ignore[no-untyped-def]
-    """A short run on a small circle centred at the tip of a comfortable configuration (as
-    tests/test_whole_arms.py)."""
-    urdf, tip, q = (UR5, "tool0", UR5_Q) if which == "ur5" else (PANDA, "panda_hand", PANDA_Q)
-    arm = _arm(which, task)
-    c = np.round(arm.tip_position(arm.new_data(), np.array(q)), 3)
-    centre = ",".join(map(str, c))
-    return apply_overrides(
-        paper_scenario(),
-        [
-            f'arm.urdf="{urdf}"', f'arm.tip_frame="{tip}"', f'arm.task="{task}"',
-            "arm.gravity=[0,0,-9.81]", f"trajectory.centre=[{centre}]",
-            "trajectory.radius=0.05", "trajectory.u=[1,0,0]", "trajectory.v=[0,1,0]",
-            f"initial.x0=[{centre}]", "initial.dx0=[0,0,0]", "initial.on_path=true",
-            "initial.q_guess=[" + ",".join(map(str, q)) + "]", "timing.duration=0.05",
-            "timing.control_period=1e-4", "timing.model_log_period=1e-3", *extra,
-        ],
-    )  # fmt: skip
+    """A short run on a small circle centred at the tip of a comfortable configuration."""
+    return whole_arm_scenario(which, task, UR5_Q if which == "ur5" else PANDA_Q, 0.05, *extra)
 
 
 @pytest.mark.parametrize(("which", "task"), ARMS)

@@ -15,6 +15,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from whole_arm_helpers import PANDA_Q, UR5, whole_arm, whole_arm_scenario
 
 from fttpnn_pin import ConfigError, apply_overrides, load_arm, paper_scenario, simulate
 from fttpnn_pin.control import Nullspace, NullSpaceTerm, ReferenceRows, damped_pinv, measure
@@ -24,35 +25,16 @@ from fttpnn_pin.sim.metrics import summarize
 from fttpnn_pin.sim.results import Run, load_run
 from fttpnn_pin.sim.setup import prepare
 
-UR5 = "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"
-PANDA = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 UR5_Q = (0.0, -1.2, 1.5, -1.9, -1.57, 0.0)
-PANDA_Q = (0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8)
 
 
 def _arm(which: str, task: str):  # type: ignore[no-untyped-def]
-    if which == "ur5":
-        return load_arm(UR5, tip_frame="tool0", task=task)
-    return load_arm(PANDA, tip_frame="panda_hand", task=task)
+    return whole_arm(which, task)
 
 
 def _scenario(which: str, task: str, *extra: str):  # type: ignore[no-untyped-def]
     """A short run on a small circle centred at the tip of a comfortable configuration."""
-    urdf, tip, q = (UR5, "tool0", UR5_Q) if which == "ur5" else (PANDA, "panda_hand", PANDA_Q)
-    arm = _arm(which, task)
-    c = np.round(arm.tip_position(arm.new_data(), np.array(q)), 3)
-    centre = ",".join(map(str, c))
-    return apply_overrides(
-        paper_scenario(),
-        [
-            f'arm.urdf="{urdf}"', f'arm.tip_frame="{tip}"', f'arm.task="{task}"',
-            "arm.gravity=[0,0,-9.81]", f"trajectory.centre=[{centre}]",
-            "trajectory.radius=0.05", "trajectory.u=[1,0,0]", "trajectory.v=[0,1,0]",
-            f"initial.x0=[{centre}]", "initial.dx0=[0,0,0]", "initial.on_path=true",
-            "initial.q_guess=[" + ",".join(map(str, q)) + "]", "timing.duration=0.02",
-            "timing.control_period=1e-4", "timing.model_log_period=1e-3", *extra,
-        ],
-    )  # fmt: skip
+    return whole_arm_scenario(which, task, UR5_Q if which == "ur5" else PANDA_Q, 0.02, *extra)
 
 
 def test_whole_arms_load_every_joint_of_the_tip_chain() -> None:

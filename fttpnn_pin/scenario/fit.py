@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -133,15 +133,13 @@ def _choose_circle(
     radii = [radius] if radius is not None else [round(0.12 * span / 2**k, 4) for k in range(4)]
     u, v = _plane(arm.m)
     best = sorted(found, key=lambda f: -f[0])[:60]
-    for r in radii:
-        for _, x, q in best:
-            circle = Circle(centre=tuple(x.tolist()), radius=r, u=u, v=v)
-            try:
-                path, speed = joint_path(arm, circle, q, 2 * math.pi / abs(circle.angular_rate))
-            except ConfigError:
-                continue
-            if _within_limits(arm, path, speed):
-                return x, r, q
+
+    def lap(circle: Circle, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return joint_path(arm, circle, q, 2 * math.pi / abs(circle.angular_rate))
+
+    chosen = _first_circle(arm, best, radii, u, v, lap)
+    if chosen is not None:
+        return chosen
     raise ConfigError(
         f"no circle of radius {' or '.join(f'{r:g}' for r in radii)} m found that "
         f"{arm.urdf_path.name} follows away from singularities and inside its URDF joint "
@@ -208,6 +206,28 @@ def _whole_path(arm: Arm, circle: Circle, q: np.ndarray) -> tuple[np.ndarray, np
     return angles, np.gradient(angles, lap / (samples - 1), axis=0)
 
 
+def _first_circle(
+    arm: Arm,
+    best: list[tuple[float, np.ndarray, np.ndarray]],
+    radii: list[float],
+    u: tuple[float, ...] | None,
+    v: tuple[float, ...] | None,
+    lap: Callable[[Circle, np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """The first (centre, radius, q) whose circle, followed for a lap by ``lap``, stays inside
+    the URDF's joint limits: radii in order, the best-conditioned starts first; None if none."""
+    for r in radii:
+        for _, x, q in best:
+            circle = Circle(centre=tuple(x.tolist()), radius=r, u=u, v=v)
+            try:
+                path, speed = lap(circle, q)
+            except ConfigError:
+                continue
+            if _within_limits(arm, path, speed):
+                return x, r, q
+    return None
+
+
 def _choose_whole(
     arm: Arm, radius: float | None, samples: int = 300, seed: int = 0
 ) -> tuple[np.ndarray, float, np.ndarray]:
@@ -229,15 +249,9 @@ def _choose_whole(
     radii = [radius] if radius is not None else [round(0.12 * span / 2**k, 4) for k in range(4)]
     u, v = _plane(len(arm.rows))
     best = sorted(standing or found, key=lambda f: -f[0])[:60]
-    for r in radii:
-        for _, x, q in best:
-            circle = Circle(centre=tuple(x.tolist()), radius=r, u=u, v=v)
-            try:
-                path, speed = _whole_path(arm, circle, q)
-            except ConfigError:
-                continue
-            if _within_limits(arm, path, speed):
-                return x, r, q
+    chosen = _first_circle(arm, best, radii, u, v, lambda c, q: _whole_path(arm, c, q))
+    if chosen is not None:
+        return chosen
     raise ConfigError(
         f"no circle of radius {' or '.join(f'{r:g}' for r in radii)} m found that "
         f"{arm.urdf_path.name} follows from the middle of its joint ranges, away from "
