@@ -83,3 +83,29 @@ def test_a_dask_address_nobody_answers_is_a_clear_error() -> None:
         DaskExecutor("tcp://127.0.0.1:9")
     with pytest.raises(ConfigError, match="expected local:N"):
         DaskExecutor("local:zero")
+
+
+def _sigint_blocked(queue) -> None:  # type: ignore[no-untyped-def]
+    import signal
+
+    queue.put(signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()))
+
+
+@pytest.mark.skipif(not hasattr(__import__("signal"), "pthread_sigmask"), reason="POSIX only")
+def test_a_worker_is_born_deaf_to_ctrl_c_and_the_command_is_not() -> None:
+    """A worker spawned inside the pool's hold starts with SIGINT blocked (a Ctrl-C while it
+    imports printed its traceback), and the command's own mask is back as it was after."""
+    import multiprocessing
+    import signal
+
+    from fttpnn_pin.study.executors import _sigint_held
+
+    ctx = multiprocessing.get_context("spawn")
+    queue = ctx.Queue()
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    with _sigint_held():
+        worker = ctx.Process(target=_sigint_blocked, args=(queue,))
+        worker.start()
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, set()) == before
+    assert queue.get(timeout=60) is True
+    worker.join(timeout=60)

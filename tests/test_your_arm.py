@@ -97,8 +97,15 @@ def test_loader_errors() -> None:
         )
     with pytest.raises(ModelError, match="only package://example-robot-data"):
         load_arm("package://other/robot.urdf")
-    with pytest.raises(ModelError, match="6 joints"):
-        load_arm("package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
+    # the whole UR5 loads (every joint of its chain, a position task); a planar task needs
+    # parallel joint axes, which it has not
+    whole = load_arm("package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")
+    assert (whole.n, whole.m, whole.task) == (6, 3, "position")
+    with pytest.raises(ModelError, match="not parallel"):
+        load_arm(
+            "package://example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+            task="planar",
+        )
 
 
 def test_tip_offset_moves_the_controlled_point() -> None:

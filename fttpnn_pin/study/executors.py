@@ -22,6 +22,7 @@ at once: the hook the tests use to kill a worker mid-study.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import multiprocessing
 import os
@@ -30,7 +31,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -181,6 +182,24 @@ def die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="fttpnn-die-with-parent", daemon=True).start()
 
 
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold Ctrl-C back while the pool may spawn a worker (it does so in ``submit``).
+
+    A spawned worker inherits the signal mask: with SIGINT blocked it cannot be interrupted
+    while it imports, before :func:`_start_worker` ignores SIGINT (a Ctrl-C there printed a
+    worker's traceback). Blocked, not ignored, in this process: a Ctrl-C in the window is
+    delivered when it closes, not lost."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX: nothing to hold
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _start_worker(parent: int) -> None:
     """A pool worker's initializer: die with the command, and ignore Ctrl-C — it reaches the
     whole process group, and the command stops the pool and says so once
@@ -291,7 +310,8 @@ class LocalPool:
                     while queue and len(running) < self.jobs:
                         task = queue.pop()
                         attempts[task.id] = attempts.get(task.id, 0) + 1
-                        running[pool.submit(run_task, task)] = task
+                        with _sigint_held():
+                            running[pool.submit(run_task, task)] = task
                     done, _ = wait(running, return_when=FIRST_COMPLETED)
                     broken = []
                     for future in done:
