@@ -105,7 +105,7 @@ def test_log3_error_is_the_rotation_to_the_desired_orientation() -> None:
         assert np.abs((xd[3:] - x[3:]) - a).max() > 1e-3
         # the batched form is the row-by-row one
         both = arm.task_error(np.stack([xd, xd]), np.stack([x, x]))
-        np.testing.assert_array_equal(both[1], e)
+        np.testing.assert_allclose(both[1], e, rtol=0, atol=1e-14)
 
 
 def test_log3_error_rate_is_minus_omega_up_to_a_turn_of_its_direction() -> None:
@@ -385,3 +385,32 @@ def test_simulate_says_which_joints_it_locked(tmp_path) -> None:
         "arm: 7 joints, a position task (m = 3) of panda_hand; locked: panda_finger_joint1, "
         "panda_finger_joint2" in done.stderr
     )
+
+
+def test_the_batched_rotation_log_and_exp_are_pinocchios() -> None:
+    """A run's pose errors are computed for all its rows at once: the same numbers as
+    pin.exp3 / pin.log3 row by row, at tiny angles, ordinary ones and next to pi."""
+    from fttpnn_pin.model.arm import rotation_exp, rotation_log
+
+    rng = np.random.default_rng(9)
+    axes = rng.normal(size=(300, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    v = np.vstack([
+        rng.normal(0, 1.5, (300, 3)), axes * (np.pi - rng.uniform(0, 1e-6, (300, 1))),
+        axes * rng.uniform(0, 1e-9, (300, 1)), np.zeros((1, 3)),
+    ])  # fmt: skip
+    v = v[np.linalg.norm(v, axis=1) < np.pi]
+    R = rotation_exp(v)
+    np.testing.assert_allclose(R, [pin.exp3(x) for x in v], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(rotation_log(R), [pin.log3(r) for r in R], rtol=0, atol=1e-9)
+    ordinary = np.linalg.norm(v, axis=1) < 3.0
+    np.testing.assert_allclose(rotation_log(R[ordinary]), v[ordinary], rtol=0, atol=1e-14)
+    arm = _arm("ur5", "pose")
+    x = np.column_stack([rng.normal(0, 1, (50, 3)), v[:50]])
+    xd = np.column_stack([rng.normal(0, 1, (50, 3)), v[50:100]])
+    rows = np.array([arm.task_error(a, b) for a, b in zip(xd, x, strict=True)])
+    batched = arm.task_error(xd, x)
+    # an error angle next to pi loses digits in either log (pin.log3's too): 1e-9 there
+    near_pi = np.linalg.norm(rows[:, 3:], axis=1) > 3.0
+    np.testing.assert_allclose(batched[~near_pi], rows[~near_pi], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(batched[near_pi], rows[near_pi], rtol=0, atol=1e-9)

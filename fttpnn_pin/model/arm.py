@@ -47,6 +47,8 @@ __all__ = [
     "check_task_rank",
     "load_arm",
     "paper_urdf",
+    "rotation_exp",
+    "rotation_log",
 ]
 
 PAPER_GRAVITY: tuple[float, float, float] = (0.0, -9.8, 0.0)
@@ -177,8 +179,8 @@ class Arm:
         if e.ndim == 1:
             e[3:] = pin.log3(pin.exp3(xd[3:]) @ pin.exp3(x[3:]).T)
             return e
-        for k in range(e.shape[0]):
-            e[k, 3:] = pin.log3(pin.exp3(xd[k, 3:]) @ pin.exp3(x[k, 3:]).T)
+        # a whole run's rows at once (pin.log3 row by row took 2 s of a 6 s pose run)
+        e[:, 3:] = rotation_log(rotation_exp(xd[:, 3:]) @ np.swapaxes(rotation_exp(x[:, 3:]), 1, 2))
         return e
 
     def tip_position(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
@@ -217,6 +219,61 @@ class Arm:
     ) -> np.ndarray:
         """Joint accelerations [rad/s^2] from torques [N m]: Pinocchio's ABA."""
         return pin.aba(self.model, data, q, dq, tau)
+
+
+def rotation_exp(v: np.ndarray) -> np.ndarray:
+    """exp3 of rotation vectors [rad], (N, 3) -> (N, 3, 3): Rodrigues' formula, its
+    coefficients by their series below 1e-4 rad (where the closed forms lose digits)."""
+    theta2 = np.einsum("ij,ij->i", v, v)
+    theta = np.sqrt(theta2)
+    small = theta < 1e-4
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    K = np.zeros((v.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
+def rotation_log(R: np.ndarray) -> np.ndarray:
+    """log3 of rotation matrices, (N, 3, 3) -> rotation vectors (N, 3) [rad], angle in [0, pi].
+
+    Through the unit quaternion (Shepperd's method: the largest of its four components is
+    computed first, so no division loses digits) and 2 atan2(|v|, w) v / |v|, which holds up
+    near pi, where the arccos of the trace does not; below 1e-8 of |v| its series 2 v / w.
+    """
+    tr = np.trace(R, axis1=1, axis2=2)
+    diag = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]], axis=1)
+    q = np.empty((R.shape[0], 4))  # w, x, y, z
+    pick = np.argmax(np.column_stack([tr, diag]), axis=1)
+    for k in range(4):
+        rows = pick == k
+        if not rows.any():
+            continue
+        r = R[rows]
+        if k == 0:
+            s = 2.0 * np.sqrt(1.0 + tr[rows])
+            q[rows] = np.column_stack([0.25 * s, (r[:, 2, 1] - r[:, 1, 2]) / s,
+                                       (r[:, 0, 2] - r[:, 2, 0]) / s,
+                                       (r[:, 1, 0] - r[:, 0, 1]) / s])  # fmt: skip
+            continue
+        i = k - 1
+        j, m = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + r[:, i, i] - r[:, j, j] - r[:, m, m])
+        out = np.empty((r.shape[0], 4))
+        out[:, 0] = (r[:, m, j] - r[:, j, m]) / s
+        out[:, 1 + i] = 0.25 * s
+        out[:, 1 + j] = (r[:, j, i] + r[:, i, j]) / s
+        out[:, 1 + m] = (r[:, m, i] + r[:, i, m]) / s
+        q[rows] = out
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)  # w >= 0: the angle in [0, pi]
+    w, vec = q[:, 0], q[:, 1:]
+    norm = np.linalg.norm(vec, axis=1)
+    small = norm < 1e-8
+    scale = np.where(small, 2.0 / np.where(w == 0, 1.0, w),
+                     2.0 * np.arctan2(norm, w) / np.where(small, 1.0, norm))  # fmt: skip
+    return scale[:, None] * vec
 
 
 def load_arm(

@@ -486,12 +486,9 @@ def nullspace_drift(arm: Arm, q: np.ndarray, posture: np.ndarray) -> np.ndarray:
     the joint directions the task leaves free (J^+ the exact pseudo-inverse at q_k), the
     self-motion a kinematic null-space term lets drift (docs/your-arm.md)."""
     data, zero = arm.new_data(), np.zeros(arm.n)
-    drift = np.empty(q.shape[0])
-    for k, qk in enumerate(q):
-        J = arm.kinematics(data, qk, zero)[2]
-        free = np.eye(arm.n) - np.linalg.pinv(J) @ J
-        drift[k] = float(np.linalg.norm(free @ (qk - posture)))
-    return drift
+    J = np.array([arm.kinematics(data, qk, zero)[2] for qk in q])
+    free = np.eye(arm.n) - np.linalg.pinv(J) @ J  # stacked: one call for the whole run
+    return np.linalg.norm(np.einsum("kij,kj->ki", free, q - posture), axis=1)
 
 
 def _actuator_meta(real: RealArm, chain: bool) -> dict[str, Any]:
