@@ -48,15 +48,15 @@ class Reference:
         """beta and d beta/dt per task coordinate, (N, m) each: the position funnel's on
         the position coordinates, the rotational funnel's on a pose's orientation ones."""
         m = self.xd.shape[1]
-        if self.beta_rot is None or self.beta_rot_dot is None:
-            return (np.repeat(self.beta[:, None], m, axis=1),
-                    np.repeat(self.beta_dot[:, None], m, axis=1))  # fmt: skip
-        lin = m - 3
-        beta = np.column_stack([np.repeat(self.beta[:, None], lin, axis=1),
-                                np.repeat(self.beta_rot[:, None], 3, axis=1)])  # fmt: skip
-        rate = np.column_stack([np.repeat(self.beta_dot[:, None], lin, axis=1),
-                                np.repeat(self.beta_rot_dot[:, None], 3, axis=1)])  # fmt: skip
-        return beta, rate
+        rot = 0 if self.beta_rot is None or self.beta_rot_dot is None else 3
+
+        def spread(position: np.ndarray, rotation: np.ndarray | None) -> np.ndarray:
+            columns = [np.repeat(position[:, None], m - rot, axis=1)]
+            if rot and rotation is not None:
+                columns.append(np.repeat(rotation[:, None], rot, axis=1))
+            return np.column_stack(columns)
+
+        return spread(self.beta, self.beta_rot), spread(self.beta_dot, self.beta_rot_dot)
 
 
 @dataclass(frozen=True, eq=False)
