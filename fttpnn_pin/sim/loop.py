@@ -33,6 +33,7 @@ from ..model.workspace import pinocchio_workspace_dynamics
 from ..scenario.core import Scenario, scenario_to_dict
 from ..scenario.parts import Guard
 from .continuous import METHOD, python_continuous
+from .derive import same_bits
 from .diagnosis import divergence_hint
 from .engine import control_spec, native_arm, select
 from .plant import Plant, joint_damping, with_tip_mass
@@ -478,7 +479,18 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         meta["nullspace_posture"] = run.nullspace.posture.tolist()
     if run.real.disturbance is not None:
         arrays["tau_ext"] = run.real.disturbance  # on the plant with tau, held the same way
-    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time)
+    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=_derived(run, arrays))
+
+
+def _derived(run: Prepared, arrays: dict[str, np.ndarray]) -> tuple[str, ...]:
+    """The task arrays a saved run leaves out, as :mod:`~fttpnn_pin.sim.derive` rebuilds
+    them: all but a controller's own eps where it is not the funnel's transformation of the
+    true e (FTTP-NN's comes from the measured state: noise, delay, quantisation)."""
+    names: tuple[str, ...] = ("x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi")
+    beta, _rate = run.reference.axes()
+    if same_bits(arrays["eps"], run.funnel.transform(arrays["e"], beta)):
+        names += ("eps",)
+    return names
 
 
 def nullspace_drift(arm: Arm, q: np.ndarray, posture: np.ndarray) -> np.ndarray:

@@ -9,7 +9,7 @@ import numpy as np
 from ..control.base import Controller, Reference
 from ..control.funnel import Funnel
 
-__all__ = ["Recorder"]
+__all__ = ["Recorder", "TaskError", "error_arrays", "reference_arrays"]
 
 TaskError = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(x_d, x) -> e, row by row: the arm's task error."""
@@ -87,20 +87,41 @@ class Recorder:
         For controllers without their own eps, eps is the scenario funnel's transformation
         of their error (NaN outside the funnel), for comparison.
         """
-        x = self.state["x"]
-        e = ref.xd - x if error is None else error(ref.xd, x)
         beta, _rate = ref.axes()
-        lo, hi = funnel.bounds(beta)
-        eps = self.eps if self.eps is not None else funnel.transform(e, beta)
         return {
             "t": ref.t,
             **self.state,
-            "xd": ref.xd,
-            "dxd": ref.dxd,
-            "e": e,
-            "bound_lo": lo,
-            "bound_hi": hi,
-            "eps": eps,
+            **reference_arrays(ref, funnel, beta),
+            **error_arrays(ref.xd, self.state["x"], beta, funnel, error, self.eps),
             "t_model": ref.t[self.k_model],
             **self.model,
         }
+
+
+def reference_arrays(ref: Reference, funnel: Funnel, beta: np.ndarray) -> dict[str, np.ndarray]:
+    """A run's ``xd``, ``dxd`` and the funnel's ``bound_lo``, ``bound_hi`` (13) on e.
+
+    Args:
+        beta: ``ref.axes()[0]``, beta per task coordinate (N, m) [m, rad].
+    """
+    lo, hi = funnel.bounds(beta)
+    return {"xd": ref.xd, "dxd": ref.dxd, "bound_lo": lo, "bound_hi": hi}
+
+
+def error_arrays(
+    xd: np.ndarray,
+    x: np.ndarray,
+    beta: np.ndarray,
+    funnel: Funnel,
+    error: TaskError | None = None,
+    eps: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """A run's task error ``e`` and ``eps``: the controller's own ``eps`` when given, else
+    the funnel's transformation (17) of e (NaN outside the funnel).
+
+    Args:
+        xd: desired task coordinates (N, m); x: the tip's (N, m); beta: per coordinate (N, m).
+        error: the arm's task error of (x_d, x); None for x_d - x.
+    """
+    e = xd - x if error is None else error(xd, x)
+    return {"e": e, "eps": funnel.transform(e, beta) if eps is None else eps}

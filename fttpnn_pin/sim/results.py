@@ -44,7 +44,7 @@ import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, NamedTuple
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,6 +52,7 @@ from ..errors import ConfigError, RunFileError
 from ..files import atomic_write, atomic_write_text, json_safe, json_text
 from ..scenario.core import SECTIONS
 from ..values import MAX_DEPTH, check_depth, normalise
+from .derive import DERIVABLE, ROW_ARRAYS, TASK_DERIVED, ArrayHeader, RunArrays, grid, same_bits
 from .setup import available_memory
 
 if TYPE_CHECKING:
@@ -60,8 +61,10 @@ if TYPE_CHECKING:
     from .metrics import RunSummary
 
 __all__ = [
+    "FORMAT",
     "MAX_MEMBERS",
     "REQUIRED_ARRAYS",
+    "RUN_FILE_KEY",
     "ArrayHeader",
     "Run",
     "check_headers",
@@ -87,25 +90,41 @@ REQUIRED_ARRAYS: tuple[str, ...] = (
 )
 
 
+FORMAT = 2
+"""The run-file layout :meth:`Run.save` writes (1: every array stored, zlib; 2: this module's)."""
+RUN_FILE_KEY = "run_file"
+"""The entry of a v2 file's meta JSON that describes the file, not the run (taken off on load)."""
+
+
 @dataclass(frozen=True, eq=False)
 class Run:
     """The recorded arrays and metadata of one closed-loop simulation.
 
-    Arrays are reachable as attributes (``run.t``, ``run.e``) or by key (``run["e"]``).
+    Arrays are reachable as attributes (``run.t``, ``run.e``) or by key (``run["e"]``); a
+    run loaded from a v2 file rebuilds the ones it left out on first access
+    (:class:`~fttpnn_pin.sim.derive.RunArrays`).
 
     Attributes:
         arrays: name -> array, see the module docstring for names, shapes and units.
         meta: JSON-serialisable metadata.
         wall_time: wall-clock time the simulation took [s] (not saved: it would make the
             same run's files differ).
+        derived: names of arrays that are what the meta and the kept arrays rebuild
+            (:mod:`fttpnn_pin.sim.derive`), so :meth:`save` leaves them out: set by
+            :func:`~fttpnn_pin.sim.loop.finish` and by loading a v2 file; () keeps every array.
     """
 
     arrays: Mapping[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
     wall_time: float | None = field(default=None, compare=False)
+    derived: tuple[str, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
-        check_layout(self.arrays, self.meta)
+        arrays = self.arrays
+        check_layout(arrays.shapes() if isinstance(arrays, RunArrays) else arrays, self.meta)
+        unknown = sorted(set(self.derived) - set(TASK_DERIVED))
+        if unknown:
+            raise RunFileError(f"Run.derived names {unknown}, which are not rebuilt from a run")
 
     def __getattr__(self, name: str) -> np.ndarray:
         arrays = self.__dict__.get("arrays", {})
@@ -129,6 +148,32 @@ class Run:
         """Control period Ts [s]."""
         return float(self.meta["control_period"])
 
+    def every(self, k: int) -> Run:
+        """The run at every k-th control instant, for drawing.
+
+        Rows 0, k, 2k, ... of every per-instant array (t, q, dq, the torques, x, ..., eps);
+        the model log (``t_model``, H_x, C_x, g_x, ``nullspace_drift``) is kept whole. A run
+        loaded from a v2 file rebuilds its left-out arrays for those rows only (a 10 s run's
+        x at k = 20: 1/20 of the 2.7 s pass). The meta gains ``"every": k``; metrics want
+        the full run, and :meth:`save` refuses a cut one.
+
+        Args:
+            k: the stride, >= 1 (1: this run).
+
+        Raises:
+            ValueError: k < 1.
+        """
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ValueError(f"Run.every needs a whole stride k >= 1, not {k!r}")
+        if k == 1:
+            return self
+        meta = {**self.meta, "every": k * int(self.meta.get("every", 1))}
+        arrays = self.arrays
+        if isinstance(arrays, RunArrays):
+            return Run(arrays.every(k), meta, self.wall_time)
+        cut = {name: v[::k] if name in ROW_ARRAYS else v for name, v in arrays.items()}
+        return Run(cut, meta, self.wall_time)
+
     def summary(self) -> RunSummary:
         """The metrics of :func:`fttpnn_pin.sim.metrics.summarize` (as ``summary.json`` holds)."""
         from .metrics import summarize
@@ -147,25 +192,76 @@ class Run:
         return plot_run(self, kind, axis)
 
     def save(self, directory: str | Path, summary: Mapping[str, Any] | None = None) -> Path:
-        """Write ``run.npz`` (and ``summary.json`` if given) into ``directory``.
+        """Write ``run.npz`` (layout v2, uncompressed) and ``summary.json`` if given.
 
-        Files are written to a temporary name and renamed, so a failure leaves no
-        half-written file behind. The bytes depend only on the run's content.
+        The arrays the run's meta rebuilds (:attr:`derived`, ``t`` on its grid, ``tau_cmd``
+        equal to ``tau``) are left out. Files are written to a temporary name and renamed,
+        so a failure leaves no half-written file behind. The bytes depend only on the
+        run's content.
 
         Returns:
             the path of ``run.npz``.
+
+        Raises:
+            RunFileError: a run cut by :meth:`every` (save the full run).
         """
+        if "every" in self.meta:
+            raise RunFileError(
+                f"this run holds every {self.meta['every']}th instant (Run.every), for drawing; "
+                "save the full run"
+            )
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         npz = out / "run.npz"
-        payload = {k: np.ascontiguousarray(v) for k, v in sorted(self.arrays.items())}
+        stored, info = _file_content(self)
+        payload = {k: np.ascontiguousarray(v) for k, v in sorted(stored.items())}
         payload["meta"] = np.array(
-            json.dumps(json_safe(self.meta), sort_keys=True, allow_nan=False)
+            json.dumps(
+                json_safe({**self.meta, RUN_FILE_KEY: info}), sort_keys=True, allow_nan=False
+            )
         )
         atomic_write(npz, lambda fh: _write_npz(fh, payload))
         if summary is not None:
             atomic_write_text(out / "summary.json", json_text(summary))
         return npz
+
+
+def _file_content(run: Run) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays a v2 file keeps, and its ``run_file`` entry (what it left out and what
+    rebuilding that needs: the rows, the grid's start, a pose's held orientation, the URDF)."""
+    arrays, meta = run.arrays, run.meta
+    if isinstance(arrays, RunArrays):  # loaded from a v2 file: what it kept, nothing rebuilt
+        stored, left = dict(arrays.stored), set(arrays.derived)
+        info = {k: v for k, v in arrays.info.items() if k not in ("format", "derived")}
+    else:
+        stored = dict(arrays)
+        left = {name for name in run.derived if stored.pop(name, None) is not None}
+        info = {"rows": int(np.shape(arrays["t"])[0])}
+        if left:
+            if meta.get("task") == "pose" and "xd" in left:
+                info["orientation"] = [float(v) for v in np.asarray(arrays["xd"])[0, 3:]]
+            text = _urdf_text(meta.get("urdf"))
+            if text is not None:
+                info["urdf_text"] = text
+    rows = int(info["rows"])
+    period = meta.get("control_period")
+    if "t" in stored and isinstance(period, float) and same_bits(stored["t"], grid(rows, period)):
+        del stored["t"]
+        left.add("t")
+        info["t0"] = 0.0
+    if "tau_cmd" in stored and same_bits(stored["tau_cmd"], stored["tau"]):
+        del stored["tau_cmd"]
+        left.add("tau_cmd")
+    info.update(format=FORMAT, derived=sorted(left))
+    return stored, info
+
+
+def _urdf_text(urdf: Any) -> str | None:
+    """The run's URDF, to carry in its file (None when it cannot be read)."""
+    try:
+        return Path(str(urdf)).read_text(encoding="utf-8") if urdf else None
+    except (OSError, UnicodeDecodeError):
+        return None
 
 
 _JOINT_ARRAYS = ("q", "dq", "tau")
@@ -227,12 +323,13 @@ def check_layout(arrays: Mapping[str, Any], meta: Any) -> None:
     if isinstance(period, bool) or not isinstance(period, (int, float)) or not period > 0:
         raise RunFileError(f"the run's meta control_period = {period!r} is not a period [s]")
     check_meta(meta)
-    if not isinstance(arrays["t"], ArrayHeader):  # headers have shapes, not yet values
-        _check_times(arrays)
+    times = {k: arrays[k] for k in ("t", "t_model") if k in arrays}
+    _check_times({k: v for k, v in times.items() if not isinstance(v, ArrayHeader)})
 
 
-def _check_times(arrays: Mapping[str, np.ndarray]) -> None:
-    """t (and t_model) must be finite and run forwards: every plot and metric assumes it."""
+def _check_times(arrays: Mapping[str, Any]) -> None:
+    """t (and t_model) must be finite and run forwards: every plot and metric assumes it
+    (headers have shapes, not yet values: those are checked once loaded)."""
     for name in ("t", "t_model"):
         if name not in arrays:
             continue
@@ -316,28 +413,6 @@ def check_meta(meta: Mapping[str, Any]) -> None:
             ) from None
 
 
-class ArrayHeader(NamedTuple):
-    """What a ``.npy`` member's header claims, read before any of its data.
-
-    Attributes:
-        shape: the array's shape.
-        dtype: its element type.
-    """
-
-    shape: tuple[int, ...]
-    dtype: np.dtype[Any]
-
-    @property
-    def ndim(self) -> int:
-        """Number of dimensions (as ``np.ndim`` asks)."""
-        return len(self.shape)
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes the array takes once loaded."""
-        return math.prod(self.shape) * self.dtype.itemsize
-
-
 MAX_MEMBERS = 256
 """Most ``.npy`` members a run file may hold (a run has about twenty)."""
 _MEMORY_SHARE = 0.5
@@ -386,12 +461,19 @@ def read_npz_headers(path: Path) -> dict[str, ArrayHeader]:
     return headers
 
 
-def check_headers(headers: Mapping[str, ArrayHeader], memory: int | None = None) -> None:
+def check_headers(
+    headers: Mapping[str, ArrayHeader],
+    memory: int | None = None,
+    derived: Mapping[str, ArrayHeader] | None = None,
+) -> None:
     """Refuse, before any data is read, headers that are not a run's or would not fit in memory.
 
     Args:
         headers: from :func:`read_npz_headers`.
         memory: bytes available (default: the machine's, now); None or unknown skips that bound.
+        derived: the shapes of the arrays a v2 file left out (:func:`load_run` makes them
+            from its meta); they count against memory and complete the layout. None checks
+            the members only (their types and memory, not the layout).
 
     Raises:
         RunFileError: a ``meta`` that is not one string, an array that is not real numbers, a
@@ -409,22 +491,25 @@ def check_headers(headers: Mapping[str, ArrayHeader], memory: int | None = None)
                 f"the run's {name} holds {header.dtype}, not real numbers; re-run the simulation"
             )
     have = available_memory() if memory is None else memory
-    need = sum(h.nbytes for h in headers.values())
+    extra = {} if derived is None else derived
+    need = sum(h.nbytes for h in headers.values()) + sum(h.nbytes for h in extra.values())
     if have is not None and need > _MEMORY_SHARE * have:
         raise RunFileError(
             f"its arrays claim {need / 2**30:.3g} GiB, more than half the {have / 2**30:.3g} GiB "
             "available; the file is damaged or not a run: re-run the simulation"
         )
-    check_layout({k: v for k, v in headers.items() if k != "meta"}, {})
+    if derived is not None:
+        check_layout({**{k: v for k, v in headers.items() if k != "meta"}, **derived}, {})
 
 
 def _write_npz(handle: IO[bytes], payload: Mapping[str, np.ndarray]) -> None:
-    # np.savez stamps the current time into each zip member; a fixed date keeps the
-    # same run byte-identical (determinism).
-    with zipfile.ZipFile(handle, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+    # Stored, not deflated: zlib took 1.26 s of a 10 s run's 2.75 s command for a third
+    # off; a v2 file keeps no array that can be rebuilt instead. np.savez stamps the current
+    # time into each zip member; a fixed date keeps the same run byte-identical (determinism).
+    with zipfile.ZipFile(handle, "w", compression=zipfile.ZIP_STORED) as zf:
         for name, value in payload.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
+            info.compress_type = zipfile.ZIP_STORED
             with zf.open(info, "w", force_zip64=True) as member:
                 np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
 
@@ -437,15 +522,18 @@ def _too_deep(path: Path) -> RunFileError:
 
 
 def load_run(path: str | Path) -> Run:
-    """Load a ``run.npz`` (or the directory holding one).
+    """Load a ``run.npz`` (or the directory holding one), of layout v1 or v2.
 
     Every member's header is read and checked first (:func:`read_npz_headers`,
-    :func:`check_headers`): nothing is decompressed that does not fit ``t`` and memory.
+    :func:`check_headers`): nothing is read that does not fit ``t`` and memory, the arrays a
+    v2 file left out counted as if they were there. Those are rebuilt on first access
+    (:mod:`fttpnn_pin.sim.derive`); what rebuilding needs is checked here.
 
     Raises:
         RunFileError: missing file, not an npz, no ``meta`` object, missing arrays, an array
             whose dtype or shape does not fit ``t`` (:func:`check_layout`) or memory, a ``t``
-            that does not run forwards, or meta entries of the wrong form (:func:`check_meta`).
+            that does not run forwards, meta entries of the wrong form (:func:`check_meta`),
+            or a v2 file whose ``run_file`` entry does not say how to rebuild what it left out.
     """
     p = Path(path)
     if p.is_dir():
@@ -456,14 +544,40 @@ def load_run(path: str | Path) -> Run:
         )
     headers = read_npz_headers(p)
     try:
-        check_headers(headers)
-    except RunFileError as exc:
-        raise RunFileError(f"{p}: {exc}") from None
-    try:
+        check_headers(headers)  # the members alone, before the meta is read
+        meta = _read_meta(p)
+        info = meta.pop(RUN_FILE_KEY, None)
+        check_headers(headers, derived=_derived_headers(info, headers, meta))
         with np.load(p, allow_pickle=False) as data:  # only the members whose headers passed
             arrays = {k: data[k] for k in headers if k != "meta"}
-            meta = json.loads(str(data["meta"]))
-    except (OSError, ValueError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as exc:
+    except RunFileError as exc:
+        text = str(exc)
+        raise RunFileError(text if text.startswith(str(p)) else f"{p}: {text}") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise RunFileError(
+            f"{p} is not a readable run file ({type(exc).__name__}); re-run the simulation"
+        ) from None
+    try:
+        if info is None:  # v1: every array stored
+            return Run(arrays=arrays, meta=meta)
+        names = tuple(info["derived"])
+        lazy = RunArrays(arrays, names, meta, info)
+        return Run(lazy, meta, derived=tuple(n for n in names if n in TASK_DERIVED))
+    except RunFileError as exc:
+        raise RunFileError(f"{p}: {exc}") from None
+
+
+def _read_meta(p: Path) -> dict[str, Any]:
+    """The meta JSON of a run file (its header already checked: one string within memory).
+
+    Raises:
+        RunFileError: not JSON, not an object, or nested too deep.
+    """
+    try:
+        with zipfile.ZipFile(p) as zf, zf.open("meta.npy") as member:
+            text = str(np.lib.format.read_array(member, allow_pickle=False))
+        meta = json.loads(text)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as exc:
         raise RunFileError(
             f"{p} is not a readable run file ({type(exc).__name__}); re-run the simulation"
         ) from None
@@ -475,7 +589,77 @@ def load_run(path: str | Path) -> Run:
         check_depth(meta, "its meta")  # what reads the meta recurses into it
     except ConfigError:
         raise _too_deep(p) from None
-    try:
-        return Run(arrays=arrays, meta=meta)
-    except RunFileError as exc:
-        raise RunFileError(f"{p}: {exc}") from None
+    return meta
+
+
+def _derived_headers(
+    info: Any, headers: Mapping[str, ArrayHeader], meta: Mapping[str, Any]
+) -> dict[str, ArrayHeader]:
+    """The shapes of the arrays a v2 file left out, once its ``run_file`` entry is checked
+    (v1: none); a rebuild's needs are checked here, before any array is read.
+
+    Raises:
+        RunFileError: an entry of the wrong form, or what a left-out array needs is missing.
+    """
+    if info is None:
+        return {}
+
+    def bad(what: str) -> RunFileError:
+        return RunFileError(
+            f"its meta.{RUN_FILE_KEY} {what}; the file is damaged: re-run the simulation"
+        )
+
+    if not isinstance(info, dict) or info.get("format") != FORMAT:
+        got = info.get("format") if isinstance(info, dict) else info
+        raise RunFileError(
+            f"its meta.{RUN_FILE_KEY} says format {got!r}; this fttpnn-pin reads formats 1 and "
+            f"{FORMAT}: update fttpnn-pin or re-run the simulation"
+        )
+    rows, names = info.get("rows"), info.get("derived")
+    if isinstance(rows, bool) or not isinstance(rows, int) or rows < 1:
+        raise bad(f"rows = {rows!r} is not a count of instants")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise bad("derived is not a list of names")
+    unknown = sorted(set(names) - set(DERIVABLE))
+    if unknown:
+        raise bad(f"leaves out {unknown}, which are not rebuilt (only {list(DERIVABLE)})")
+    stored = set(headers) & set(names)
+    if stored:
+        raise bad(f"leaves out {sorted(stored)}, which the file also holds")
+    if "q" in headers and headers["q"].shape[:1] != (rows,):
+        raise bad(f"rows = {rows} but q has {headers['q'].shape[:1]} rows")
+    t0 = info.get("t0", 0.0)
+    if "t" in names and (
+        isinstance(t0, bool) or not isinstance(t0, (int, float)) or not math.isfinite(t0)
+    ):
+        raise bad(f"t0 = {t0!r} is not a time [s]")
+    task = [n for n in names if n in TASK_DERIVED]
+    if task:
+        if not isinstance(meta.get("scenario"), dict):
+            raise RunFileError(
+                f"it leaves out {task} but its meta has no scenario to rebuild them from; "
+                "re-run the simulation"
+            )
+        m = meta.get("m")
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise RunFileError(
+                f"its meta.m = {m!r} is not a count of task coordinates; re-run the simulation"
+            )
+        orientation = info.get("orientation")
+        if meta.get("task") == "pose" and "xd" in names and (
+            not isinstance(orientation, list) or len(orientation) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in orientation)
+        ):  # fmt: skip
+            raise bad(f"orientation = {orientation!r} is not a pose's rotation vector [rad]")
+        text = info.get("urdf_text")
+        if text is not None and not isinstance(text, str):
+            raise bad("urdf_text is not the URDF's text")
+        if text is None and not Path(str(meta.get("urdf", ""))).is_file():
+            raise RunFileError(
+                f"its URDF {meta.get('urdf')!r} is gone and the file carries no copy of it, so "
+                f"{task} cannot be rebuilt; restore the URDF or re-run the simulation"
+            )
+    n = headers["q"].shape[1:] if "q" in headers and headers["q"].ndim == 2 else (0,)
+    m = int(meta.get("m", 0)) if task else 0
+    shapes = {"t": (rows,), "tau_cmd": (rows, *n)}
+    return {k: ArrayHeader(shapes.get(k, (rows, m)), np.dtype(float)) for k in names}
