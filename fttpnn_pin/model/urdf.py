@@ -12,7 +12,6 @@ import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +46,8 @@ def robot_data_dir() -> Path:
     Raises:
         ModelError: when example-robot-data is not installed.
     """
+    from importlib import metadata  # here: it imports email and zipfile, which few runs need
+
     rel = "cmeel.prefix/share/example-robot-data/robots"
     try:
         where = Path(str(metadata.distribution("example-robot-data").locate_file(rel)))
@@ -125,10 +126,8 @@ def parse_urdf(
         found = [ln.split(":", 1)[1].strip() for ln in said.splitlines() if ln.startswith("Error:")]
         detail = f" ({found[0]})" if found else ""
         raise ModelError(f"cannot parse URDF {path}: {first}{detail}") from None
-    if unreadable is not None:  # Pinocchio read what yourdfpy could not: say so, do not guess
-        raise ModelError(
-            f"cannot check URDF {path}: yourdfpy cannot read it ({unreadable}); fix the file"
-        )
+    if unreadable is not None:  # Pinocchio read what the check could not: say so, do not guess
+        raise ModelError(f"cannot check URDF {path}: {unreadable}; fix the file")
     if said:
         sys.stderr.write(said)
     return parsed
