@@ -11,7 +11,19 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "fttpnn_pin"
 
-LAYERS = ("base", "model", "control", "scenario", "sim", "validate", "viz", "study", "cli", "api")
+LAYERS = (
+    "base",
+    "model",
+    "control",
+    "scenario",
+    "sim",
+    "validate",
+    "viz",
+    "study",
+    "paper",
+    "cli",
+    "api",
+)
 """Bottom to top, as the README's Layout lists them. ``base``: the root's shared modules
 (errors, files, values, _version); ``api``: the package's ``__init__`` and ``__main__``."""
 

@@ -9,15 +9,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from fttpnn_pin.paper import ESTIMATE_TOL, evaluate_claims
 from fttpnn_pin.sim.results import Run
-from fttpnn_pin.study import (
-    ESTIMATE_TOL,
-    TORQUE_FACTOR,
-    VERDICTS,
-    Claim,
-    evaluate_claims,
-    reduce_run,
-)
+from fttpnn_pin.study import TORQUE_FACTOR, VERDICTS, Claim, reduce_run
 
 ETA = ((0.75, "eta0.75"), (1.0, "fttpnn"), (1.5, "eta1.5"))
 TS = ((0.5, "T0.5"), (1.0, "fttpnn"), (2.0, "T2"))

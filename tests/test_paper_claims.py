@@ -15,7 +15,8 @@ from typing import Any
 
 import pytest
 
-from fttpnn_pin.study import BEGIN, END, evaluate_claims
+from fttpnn_pin.paper import evaluate_claims
+from fttpnn_pin.study import BEGIN, END
 from fttpnn_pin.study.measure import metric
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -13,19 +13,11 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from fttpnn_pin import study as rep
+from fttpnn_pin import paper as rep
 from fttpnn_pin.cli import main
+from fttpnn_pin.paper import compare_metrics, evaluate_claims
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.study import (
-    BEGIN,
-    END,
-    Table,
-    compare_metrics,
-    evaluate_claims,
-    splice_generated,
-    to_html,
-    to_markdown,
-)
+from fttpnn_pin.study import BEGIN, END, Table, splice_generated, to_html, to_markdown
 from fttpnn_pin.study.execute import RunSpec, execute
 from fttpnn_pin.study.progress import RunProgress
 

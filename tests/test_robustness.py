@@ -11,7 +11,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from fttpnn_pin import apply_overrides, load_scenario, paper_scenario
 from fttpnn_pin.control.registry import REGISTRY
-from fttpnn_pin.study.robustness import TORQUE_LIMITS, robustness_cases, robustness_table
+from fttpnn_pin.paper.robustness import TORQUE_LIMITS, robustness_cases, robustness_table
 from fttpnn_pin.viz.robustness import plot_faults, plot_saturation
 
 CASES, RUNS = robustness_cases()

@@ -1,4 +1,4 @@
-"""``fttpnn-pin reproduce``: the paper's Section 4 (:mod:`fttpnn_pin.study.reproduce`)."""
+"""``fttpnn-pin reproduce``: the paper's Section 4 (:mod:`fttpnn_pin.paper.reproduction`)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ from ..files import (
     check_output_file,
     check_output_folder,
 )
+from ..paper.reproduction import reproduce
 from ..study.render import BEGIN, END
-from ..study.reproduction import reproduce
 
 __all__ = ["configure_parser", "run"]
 

@@ -22,7 +22,7 @@ Rules that the paper leaves to the reader, decided here once:
 The rows, verdict words and the numbers these rules read beyond the metrics (torque fall
 time and crest factor, velocity error after T, ...) are :mod:`fttpnn_pin.study.measure`
 (which holds ``TORQUE_FACTOR``, next to the fall-time measurement that uses it); the sweep
-rule is :mod:`fttpnn_pin.study.sweep`. Their public names are re-exported here.
+rule is :mod:`fttpnn_pin.paper.sweep`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from collections.abc import Mapping, Sequence
 
 from ..control.registry import COMPARED
 from ..sim.metrics import BAND
-from .measure import (
+from ..study.measure import (
     TORQUE_FACTOR,
     Claim,
     Summary,

@@ -3,7 +3,7 @@ comparisons of the control-period study, and which sweep members are missing fro
 
 A comparison pairs a run with the same controller's reference run (the paper's period and
 substeps): the largest joint-angle difference over the instants both share, and every
-metric's relative change (:func:`fttpnn_pin.study.report.compare_metrics`). Twice the plant
+metric's relative change (:func:`fttpnn_pin.paper.report.compare_metrics`). Twice the plant
 substeps at the same period is judged against :data:`DQ_LIMIT` and :data:`METRIC_LIMIT`; a
 different control period is a different discrete-time controller, so it is only reported.
 """
@@ -52,7 +52,7 @@ def joint_difference(
 
 
 def comparisons(plan: Plan, summaries: Summaries, runs_dir: Path) -> list[Comparison]:
-    """One :class:`~fttpnn_pin.study.report.Comparison` per non-reference period case.
+    """One :class:`~fttpnn_pin.paper.report.Comparison` per non-reference period case.
 
     Args:
         plan: the runs and their period cases.

@@ -5,7 +5,7 @@ scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T 
 10-11), the control-period study (FTTP-NN and PID at half and double the period, and
 with twice the plant substeps), and, beyond the paper, the four controllers with a payload
 landing on the tip, the paper's continuous-time setting and the real-arm robustness cases
-(:mod:`fttpnn_pin.study.robustness`), the whole arms (:mod:`fttpnn_pin.study.whole_arms`);
+(:mod:`fttpnn_pin.paper.robustness`), the whole arms (:mod:`fttpnn_pin.paper.whole_arms`);
 and says how the studies use them. Nothing here runs.
 """
 
@@ -17,7 +17,7 @@ from typing import Any
 
 from ..control.registry import COMPARED, PAPER_CONTROLLERS, REGISTRY
 from ..scenario.core import Scenario
-from .execute import RunSpec
+from ..study.execute import RunSpec
 from .robustness import RobustCase, robustness_cases
 from .whole_arms import WholeArmCase, whole_arm_cases
 
@@ -64,8 +64,8 @@ class Plan:
         continuous: (claims name, run name) of the continuous-time runs.
         eta_sweep_continuous: the eta sweep in continuous time.
         T_sweep_continuous: the T sweep in continuous time.
-        robustness: the real-arm cases (:mod:`fttpnn_pin.study.robustness`).
-        whole_arms: the whole-arm cases (:mod:`fttpnn_pin.study.whole_arms`).
+        robustness: the real-arm cases (:mod:`fttpnn_pin.paper.robustness`).
+        whole_arms: the whole-arm cases (:mod:`fttpnn_pin.paper.whole_arms`).
     """
 
     runs: tuple[RunSpec, ...]

@@ -1,5 +1,5 @@
 """Tables of the reproduction report, built from run summaries (rendered as Markdown and HTML
-by :mod:`fttpnn_pin.study.render`, whose names are re-exported here).
+by :mod:`fttpnn_pin.study.render`).
 
 Every number in a table is formatted from a summary (``summary.json``) or a comparison of
 two runs, never typed in; cells use four significant digits (``{:.4g}``) so a reader, or a
@@ -15,8 +15,8 @@ from typing import Any
 
 from ..sim.metrics import BAND
 from ..sim.outcome import feasibility_text
-from .measure import Claim, Summary, status, usable
-from .render import Table
+from ..study.measure import Claim, Summary, status, usable
+from ..study.render import Table
 
 __all__ = [
     "Comparison",
@@ -257,6 +257,6 @@ def claims_table(claims: Sequence[Claim], continuous: Sequence[Claim] | None = N
         "The paper's claims, as measured",
         head,
         rows,
-        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/study/claims.py. "
+        "Rules (initial phase, torque fall time, tolerances): see fttpnn_pin/paper/claims.py. "
         "Continuous time: the same laws as one ODE (timing.mode = continuous, DOPRI5).",
     )

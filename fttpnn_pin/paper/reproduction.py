@@ -1,13 +1,13 @@
 """``fttpnn-pin reproduce``: every simulation of the paper's Section 4, its figures and report.
 
-The runs are data (:func:`~fttpnn_pin.study.plan.paper_plan`): the four controllers on
+The runs are data (:func:`~fttpnn_pin.paper.plan.paper_plan`): the four controllers on
 the paper's scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T
 (Figures 10-11), and the control-period study (FTTP-NN and PID at half and double the period,
 and with twice the plant substeps). :func:`fttpnn_pin.study.execute.execute` runs them, in parallel
 with ``--jobs``, into ``runs/<name>/``; the files do not depend on the number of workers. A
 run that diverges is a result (reported as "diverged at t = ... s (reason)"), not a crash.
-Then come the convergence comparisons (:mod:`fttpnn_pin.study.convergence`), the claims
-(:mod:`fttpnn_pin.study.claims`), Figures 3-11 (:mod:`fttpnn_pin.viz.paper`), the HTML replay of the
+Then come the convergence comparisons (:mod:`fttpnn_pin.paper.convergence`), the claims
+(:mod:`fttpnn_pin.paper.claims`), Figures 3-11 (:mod:`fttpnn_pin.viz.paper`), the HTML replay of the
 FTTP-NN run, and ``report.md`` / ``report.html``. This module is the glue and the command
 line; the plan's and the studies' public names are re-exported here.
 """
@@ -24,12 +24,13 @@ from ..control.registry import PAPER_CONTROLLERS
 from ..errors import FttpnnError
 from ..files import atomic_write_text, check_output_folder, copy_file, staged_folder
 from ..scenario.core import apply_overrides, load_scenario, paper_scenario
+from ..study.execute import execute
+from ..study.progress import RunProgress
+from ..study.render import generated_block, splice_generated
 from .claims import evaluate_claims
 from .convergence import comparisons, sweep_note
-from .execute import execute
+from .page import render
 from .plan import PAYLOAD, Plan, paper_plan
-from .progress import RunProgress
-from .render import generated_block, render, splice_generated
 from .robustness import robustness_table
 from .whole_arms import whole_arm_table
 

@@ -1,7 +1,7 @@
 """The sweep claims (Figures 10-11): the preset boundary eta, or the preset time T, adjusts
 FTTP-NN's convergence speed and accuracy.
 
-The rule (see :mod:`fttpnn_pin.study.claims`): over the sweep members that ran through, at least
+The rule (see :mod:`fttpnn_pin.paper.claims`): over the sweep members that ran through, at least
 3, the settling time (speed) and the IAE over the whole run (accuracy) are strictly monotone
 in the parameter and spread by at least :data:`SWEEP_SPREAD`; a member that diverged makes
 the claim "partly" at best.
@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .measure import (
+from ..study.measure import (
     Claim,
     Summary,
     combine_verdicts,

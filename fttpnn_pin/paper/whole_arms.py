@@ -15,9 +15,9 @@ from typing import Any
 
 from ..control.registry import REGISTRY
 from ..sim.outcome import feasibility_text
-from .execute import RunSpec
-from .measure import usable
-from .render import Table
+from ..study.execute import RunSpec
+from ..study.measure import usable
+from ..study.render import Table
 from .report import fmt
 
 __all__ = ["WHOLE_ARMS", "WHOLE_ARM_CONTROLLERS", "WholeArmCase", "whole_arm_cases",

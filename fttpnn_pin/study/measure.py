@@ -4,7 +4,7 @@ the summary's ``extra``), and reading a summary back.
 
 A summary is ``summary.json`` of one run. It may be missing (None) or carry ``diverged`` =
 {time, step, reason} instead of metrics; :func:`usable` and :func:`status` say which, for the
-claims (:mod:`fttpnn_pin.study.claims`), the report's tables and the progress lines alike.
+claims (:mod:`fttpnn_pin.paper.claims`), the report's tables and the progress lines alike.
 """
 
 from __future__ import annotations

@@ -16,8 +16,8 @@ from matplotlib.figure import Figure
 from ..sim.results import Run
 from .style import LABELS, PALETTE, draw_line
 
-if TYPE_CHECKING:  # the study layer sits above: its record type names the argument only
-    from ..study.robustness import RobustCase
+if TYPE_CHECKING:  # the paper layer sits above: its record type names the argument only
+    from ..paper.robustness import RobustCase
 
 __all__ = ["plot_example_arms", "plot_faults", "plot_saturation"]
 
