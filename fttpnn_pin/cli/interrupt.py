@@ -13,11 +13,9 @@ writing is removed by the next command (:func:`fttpnn_pin.files.remove_stale_tem
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import signal
 import sys
-from multiprocessing import resource_tracker
 from types import FrameType
 
 from ..files import abandon_staged
@@ -29,6 +27,7 @@ def _stop_resource_tracker() -> None:
     """Stop multiprocessing's resource tracker, if a pool started one, before it notices that
     the pool's semaphores were never released and prints a warning for each: the process is
     about to end, and the operating system frees them."""
+    resource_tracker = sys.modules.get("multiprocessing.resource_tracker")
     tracker = getattr(resource_tracker, "_resource_tracker", None)
     pid = getattr(tracker, "_pid", None)
     if isinstance(pid, int):
@@ -41,7 +40,10 @@ def exit_on_interrupt(label: str) -> None:
 
     def handler(signum: int, frame: FrameType | None) -> None:
         abandon_staged()
-        for child in multiprocessing.active_children():
+        # multiprocessing as the command imported it: no pool, no module, no children to stop
+        # (importing it for every command costs its start-up, and in a handler, more)
+        multiprocessing = sys.modules.get("multiprocessing")
+        for child in multiprocessing.active_children() if multiprocessing else ():
             child.terminate()
         _stop_resource_tracker()
         with contextlib.suppress(OSError, ValueError):  # a closed or broken stdout

@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from ..control.base import Measurement, RefPoint
 from ..control.funnel import Funnel
@@ -69,6 +68,8 @@ def python_continuous(
     Raises:
         SimulationDiverged: a guard broke, or the integrator gave up; with the time.
     """
+    from scipy.integrate import solve_ivp  # here: scipy costs a sampled or compiled run's start
+
     scenario, arm, ctrl = run.scenario, run.arm, run.controller
     timing, guard = scenario.timing, scenario.guard
     n, steps = arm.n, timing.steps
