@@ -1,16 +1,30 @@
-"""Which arm a scenario, or a saved run, means."""
+"""Which arm a scenario, or a saved run, means.
+
+A process keeps the last :data:`ARMS` arms a scenario named (:func:`load_arm_config`): the
+runs of a study load their arm once per worker, and the path checks kept by
+:func:`fttpnn_pin.sim.setup.prepare` key on the arm object. The key is the arm section's
+exact ``repr`` and the URDF file's bytes, so an edited URDF is loaded afresh. An
+:class:`~fttpnn_pin.model.arm.Arm` is frozen and nothing changes its model in place (the
+plant's variants copy it: :mod:`fttpnn_pin.sim.real_arm`), so runs may share one.
+"""
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from pathlib import Path
 from typing import Any
 
 from ..errors import ModelError, RunFileError
-from ..model.arm import Arm, load_arm
+from ..model.arm import Arm, load_arm, paper_urdf
+from ..model.urdf import resolve_urdf_path
 from .core import Scenario
 from .parts import ArmConfig
 
-__all__ = ["arm_for", "arm_from_meta", "load_arm_config"]
+__all__ = ["ARMS", "arm_for", "arm_from_meta", "load_arm_config"]
+
+ARMS = 8
+"""Arms a process keeps loaded (:func:`load_arm_config`)."""
 
 
 def arm_for(scenario: Scenario, with_visuals: bool = False) -> Arm:
@@ -19,7 +33,23 @@ def arm_for(scenario: Scenario, with_visuals: bool = False) -> Arm:
 
 
 def load_arm_config(cfg: ArmConfig, with_visuals: bool = False) -> Arm:
-    """Load the arm an :class:`ArmConfig` describes (empty fields: the defaults of load_arm)."""
+    """Load the arm an :class:`ArmConfig` describes (empty fields: the defaults of load_arm),
+    or return the one loaded earlier in this process from the same section and URDF bytes."""
+    try:
+        path = paper_urdf() if not cfg.urdf else resolve_urdf_path(cfg.urdf)
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    except (OSError, ModelError):  # load_arm says what is wrong, in its words
+        return _load(cfg, with_visuals)
+    return _kept_arm(repr(cfg), cfg, with_visuals, digest)
+
+
+@functools.lru_cache(maxsize=ARMS)
+def _kept_arm(key: str, cfg: ArmConfig, with_visuals: bool, urdf_sha256: str) -> Arm:
+    """:func:`_load`, once per exact arm section (``key``) and URDF content."""
+    return _load(cfg, with_visuals)
+
+
+def _load(cfg: ArmConfig, with_visuals: bool) -> Arm:
     return load_arm(
         cfg.urdf or None,
         tip_frame=cfg.tip_frame or None,

@@ -4,31 +4,47 @@
 passed), builds the funnel once, precomputes the reference (:func:`make_reference`), solves
 the initial joint state (:func:`initial_state`), checks the path for reach and singularities
 and the initial error against (14), and starts the controller.
+
+What depends only on a scenario's sections, not on the run's draws, is done once per process
+and kept: the reference (:data:`REFERENCES` of them, read-only; each run gets a copy) and a
+passed path check (:data:`PATH_CHECKS`), keyed by the exact ``repr`` of the sections they
+read (so 0.0 and -0.0, or 1 and 1.0, are different keys) and by the arm object
+(:func:`arm_for` keeps one per arm section). A study's runs differ in seeds, noises,
+limits: in one worker, its second run of a scenario skips them (0.25-0.5 s of a 10 s paper
+run's 1.6 s loop, measured 2026-12-17 on a shared 2-core Xeon). A refused check is not
+kept: it is redone, and refuses again, each time.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from ..control.base import Controller, Reference
-from ..control.funnel import Funnel
+from ..control.funnel import Funnel, FunnelParams
 from ..control.nullspace import NullSpaceTerm
 from ..control.registry import build_controller, controller_info
 from ..errors import ConfigError
 from ..model.arm import Arm, check_task_rank
 from ..model.ik import solve_position
 from ..scenario.core import Scenario
+from ..scenario.parts import Timing
 from ..scenario.path_check import MIN_CONDITION, check_path
 from ..scenario.resolve import arm_for
+from ..scenario.trajectory import Circle
 from .real_arm import RealArm, realise
 from .recorder import Recorder
 
 __all__ = [
+    "PATH_CHECKS",
+    "REFERENCES",
     "Prepared",
     "available_memory",
     "check_memory",
@@ -43,6 +59,10 @@ __all__ = [
 
 _MEMORY_SHARE = 0.8
 """A run may use at most this share of the memory available when it starts [-]."""
+REFERENCES = 2
+"""References a process keeps (a 10 s run's: 200,001 rows, 14 MB for a planar arm)."""
+PATH_CHECKS = 64
+"""Passed path checks a process keeps (a few hundred bytes each)."""
 
 
 def available_memory() -> int | None:
@@ -112,13 +132,20 @@ def make_reference(
             the whole run (:func:`desired_orientation`): x_d gains it as three more
             coordinates, their rates zero, and the funnel its rotational bounds.
     """
-    timing = scenario.timing
+    return _reference(
+        scenario.timing, scenario.trajectory, funnel or Funnel(scenario.funnel), orientation
+    )
+
+
+def _reference(
+    timing: Timing, trajectory: Circle, funnel: Funnel, orientation: np.ndarray | None
+) -> Reference:
+    """:func:`make_reference` from the sections it reads."""
     ts = timing.control_period
     t = np.arange(timing.steps + 1) * ts
-    funnel = funnel or Funnel(scenario.funnel)
     beta_rot = beta_rot_dot = None
     with np.errstate(over="ignore", invalid="ignore"):  # refused below, in one line
-        xd, dxd, ddxd = scenario.trajectory.evaluate(t)
+        xd, dxd, ddxd = trajectory.evaluate(t)
         beta, beta_dot = funnel.schedule(t)
         if orientation is not None:
             held = np.broadcast_to(np.asarray(orientation, dtype=float), (t.size, 3))
@@ -264,13 +291,26 @@ def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = No
     real = realise(scenario, arm)
     funnel = Funnel(scenario.funnel)
     orientation = desired_orientation(scenario, arm)
-    ref = make_reference(scenario, funnel, orientation)
+    ref = _own_copy(
+        _kept_reference(
+            repr((scenario.timing, scenario.trajectory, scenario.funnel)),
+            scenario.timing,
+            scenario.trajectory,
+            scenario.funnel,
+            None if orientation is None else orientation.tobytes(),
+        )
+    )
     ctrl = build_controller(
         info.name, getattr(scenario, info.section), funnel, arm, real.torque_limit
     )
     q, dq = initial_state(scenario, arm, orientation)
-    check_path(
-        arm, scenario.trajectory, q, min(ref.t[-1], one_lap(scenario)), orientation=orientation
+    _passed_path(
+        arm,
+        repr(scenario.trajectory),
+        scenario.trajectory,
+        q.tobytes(),
+        float(min(ref.t[-1], one_lap(scenario))),
+        None if orientation is None else orientation.tobytes(),
     )
     if info.section == "fttpnn" and scenario.fttpnn.transform:
         e0 = arm.task_error(ref.xd[0], arm.tip_coordinates(arm.new_data(), q))
@@ -279,6 +319,49 @@ def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = No
     return Prepared(
         scenario, info.name, arm, funnel, ref, ctrl, q, dq, real, nullspace_for(scenario, arm, q)
     )
+
+
+@functools.lru_cache(maxsize=REFERENCES)
+def _kept_reference(
+    key: str,
+    timing: Timing,
+    trajectory: Circle,
+    funnel: FunnelParams,
+    orientation: bytes | None,
+) -> Reference:
+    """:func:`make_reference` of the sections ``key`` spells (their exact repr: the cache
+    also compares the sections, which take 0.0 for -0.0), made read-only: every run that
+    shares them shares it."""
+    held = None if orientation is None else np.frombuffer(orientation, dtype=float)
+    ref = _reference(timing, trajectory, Funnel(funnel), held)
+    for value in vars(ref).values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+    return ref
+
+
+def _own_copy(ref: Reference) -> Reference:
+    """A writable copy of a kept reference's arrays for one run (the compiled engine takes
+    writable arrays; a copy is a few ms, making them 100 ms)."""
+    fields: dict[str, Any] = {
+        k: np.array(v) for k, v in vars(ref).items() if isinstance(v, np.ndarray)
+    }
+    return dataclasses.replace(ref, **fields)
+
+
+@functools.lru_cache(maxsize=PATH_CHECKS)
+def _passed_path(
+    arm: Arm,
+    key: str,
+    trajectory: Circle,
+    q0: bytes,
+    duration: float,
+    orientation: bytes | None,
+) -> None:
+    """:func:`check_path` once per arm object, trajectory (``key``: its exact repr), start and
+    span; raises as it does (a refusal is not kept)."""
+    held = None if orientation is None else np.frombuffer(orientation, dtype=float)
+    check_path(arm, trajectory, np.frombuffer(q0, dtype=float), duration, orientation=held)
 
 
 def nullspace_for(scenario: Scenario, arm: Arm, q0: np.ndarray) -> NullSpaceTerm | None:
