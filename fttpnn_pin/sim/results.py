@@ -1,7 +1,7 @@
 """A simulation run: its arrays and metadata, saved as ``run.npz`` + ``summary.json``.
 
-Layout of ``run.npz`` (load with ``allow_pickle=False``); one row per control instant
-t_k = k Ts, k = 0 .. N-1:
+The arrays of a run (:class:`Run`; one row per control instant t_k = t0 + k Ts, k = 0 .. N-1,
+t0 = 0):
 
 - ``t`` (N,) [s]; ``q``, ``dq`` (N, n) the true joint state at t_k [rad, rad/s];
   ``tau`` (N, n) the joint torque the plant received [N m], held over [t_k, t_k + Ts)
@@ -23,16 +23,33 @@ t_k = k Ts, k = 0 .. N-1:
   urdf, tip_frame, gravity, workspace_rows, scenario, version, engine, mode, actuator,
   joint_limits, ...).
 
+The file, layout v2 (:data:`FORMAT`; :meth:`Run.save`): an npz (``np.load(...,
+allow_pickle=False)`` reads it) of uncompressed (``ZIP_STORED``) ``.npy`` members with fixed
+dates (the same run gives the same bytes). It keeps q, dq, tau, tau_cmd only where it is not
+tau, tau_ext, eps only where it is the controller's own (not the funnel's transformation of
+the rebuilt e: FTTP-NN's from the measured state), the model log and meta; the meta's
+``run_file`` entry (:data:`RUN_FILE_KEY`, taken off on load) says ``format`` (2), ``rows``
+(N), ``t0`` [s], ``derived`` (the arrays left out), a pose task's held orientation
+``orientation`` [rad] and ``urdf_text``, the URDF the run used. The arrays left out are
+rebuilt on first access by the functions the run used (:mod:`fttpnn_pin.sim.derive`: the
+grid, ``Arm.kinematics`` row by row, ``make_reference``, the task error, the funnel), to the
+bit; the compiled engine's dx (Eigen's J dq) differs from the rebuilt one (numpy's) by about
+1e-15 m/s. :func:`load_run` also reads layout 1 (every array stored, deflated; no
+``run_file`` entry) as stored.
+
 Re-integrating ``tau[k]`` (+ ``tau_ext[k]``) from ``(q[k], dq[k])`` over one period with RK4
 on ``pinocchio.aba`` (``plant_substeps`` steps; joint torque ``tau[k] - d * dq`` at each
 stage when ``meta["plant_joint_damping"]`` lists a URDF damping d; the plant's model is the
-URDF's with ``meta["scenario"]["plant"]``'s mass scale and centre-of-mass shifts when
+URDF's (``run_file.urdf_text``, or ``meta["urdf"]``; reduced to ``meta["scenario"]["arm"]
+["joints"]`` with the others locked at ``locked_q`` when it names joints) with
+``meta["scenario"]["plant"]``'s mass scale and centre-of-mass shifts when
 ``meta["plant_model_error"]``, :func:`fttpnn_pin.sim.real_arm.plant_model`, with
 ``meta["actuator"]["armature"]`` as its ``model.armature`` and, when ``meta["actuator"]``
 lists them, ``- viscous * dq - friction * tanh(dq / friction_velocity)`` added to each
 stage's torque after the damping; from
 ``meta["plant_payload"]["time"]`` on, that model with the point mass added at the tip frame)
-lands on ``(q[k+1], dq[k+1])`` (sampled mode).
+lands on ``(q[k+1], dq[k+1])`` (sampled mode); docs/controller.md, "The run file", has the
+dozen lines of numpy and Pinocchio that do it.
 """
 
 from __future__ import annotations
