@@ -29,6 +29,8 @@ ElementTree gives up; only those pay its import), and
 :func:`read_urdf_body_yourdfpy` turns its robot into the same :class:`UrdfBody`, so a test
 reads every URDF of example-robot-data and the tests' own with both and requires the same
 masses, inertias, axes and limits: the stdlib reader cannot drift from an independent one.
+``fttpnn-pin validate`` does not cross-check the two on the user's file: a disagreement would
+be this package's fault, not the file's, and the test is where it is caught.
 
 Before either reader, :func:`check_urdf_size` counts the file's links and joints (a streaming
 read, no tree built): a chain of thousands exhausts Pinocchio's recursive parser (it crashes

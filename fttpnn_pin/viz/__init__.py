@@ -4,28 +4,65 @@ The meshcat replay is :mod:`fttpnn_pin.viz.replay`."""
 
 from __future__ import annotations
 
-from .any_arm import plot_path_3d, write_figures
-from .paper import plot_axis, plot_estimates, plot_path, plot_torque, plot_velocity
-from .run_plot import PLOT_KINDS, plot_run
-from .studies import SWEEP_COLOURS, plot_errors, plot_sweep
-from .style import (
-    LABELS,
-    MAX_POINTS,
-    PALETTE,
-    SVG_HASH_SALT,
-    Span,
-    abs_error_axes,
-    draw_funnel,
-    draw_line,
-    line_width,
-    present,
-    save,
-    spans,
-    start_span,
-    thin,
-    window,
-    zero_line,
-)
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .any_arm import plot_path_3d, write_figures
+    from .paper import plot_axis, plot_estimates, plot_path, plot_torque, plot_velocity
+    from .run_plot import PLOT_KINDS, plot_run
+    from .studies import SWEEP_COLOURS, plot_errors, plot_sweep
+    from .style import (
+        LABELS,
+        MAX_POINTS,
+        PALETTE,
+        SVG_HASH_SALT,
+        Span,
+        abs_error_axes,
+        draw_funnel,
+        draw_line,
+        line_width,
+        present,
+        save,
+        spans,
+        start_span,
+        thin,
+        window,
+        zero_line,
+    )
+
+_LAZY: dict[str, str] = {
+    "LABELS": "style",
+    "MAX_POINTS": "style",
+    "PALETTE": "style",
+    "PLOT_KINDS": "run_plot",
+    "SVG_HASH_SALT": "style",
+    "SWEEP_COLOURS": "studies",
+    "Span": "style",
+    "abs_error_axes": "style",
+    "draw_funnel": "style",
+    "draw_line": "style",
+    "line_width": "style",
+    "plot_axis": "paper",
+    "plot_errors": "studies",
+    "plot_estimates": "paper",
+    "plot_path": "paper",
+    "plot_path_3d": "any_arm",
+    "plot_run": "run_plot",
+    "plot_sweep": "studies",
+    "plot_torque": "paper",
+    "plot_velocity": "paper",
+    "present": "style",
+    "save": "style",
+    "spans": "style",
+    "start_span": "style",
+    "thin": "style",
+    "window": "style",
+    "write_figures": "any_arm",
+    "zero_line": "style",
+}
+"""Public name -> the module that defines it, imported on first use: importing
+:mod:`fttpnn_pin.viz.replay` (a replay page) does not import Matplotlib."""
 
 __all__ = [
     "LABELS",
@@ -57,3 +94,17 @@ __all__ = [
     "write_figures",
     "zero_line",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's module on first use (PEP 562), as :mod:`fttpnn_pin` does."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fttpnn_pin.viz' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
