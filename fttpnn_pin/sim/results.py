@@ -528,7 +528,14 @@ def _write_npz(handle: IO[bytes], payload: Mapping[str, np.ndarray]) -> None:
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = zipfile.ZIP_STORED
             with zf.open(info, "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+                array = np.asanyarray(value)
+                if array.dtype.kind in "fiub" and array.flags.c_contiguous and array.ndim:
+                    # write_array's bytes without its copy of the data (tobytes per chunk)
+                    header = np.lib.format.header_data_from_array_1_0(array)
+                    np.lib.format.write_array_header_1_0(member, header)
+                    member.write(array.reshape(-1).view(np.uint8).data)
+                else:
+                    np.lib.format.write_array(member, array, allow_pickle=False)
 
 
 def _too_deep(path: Path) -> RunFileError:
