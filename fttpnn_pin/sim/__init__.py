@@ -4,6 +4,7 @@ what a run records, the :class:`Run` it returns, and its metrics."""
 from __future__ import annotations
 
 from .continuous import METHOD, python_continuous, reference_point
+from .derive import RunArrays
 from .diagnosis import PAPER_CIRCLE_RADIUS, PAPER_PERIOD, divergence_hint
 from .engine import ENGINES, control_spec, native_arm, native_module, select
 from .loop import LoopResult, finish, run_loop, run_prepared, simulate
@@ -50,6 +51,7 @@ __all__ = [
     "RealArm",
     "Recorder",
     "Run",
+    "RunArrays",
     "RunSummary",
     "available_memory",
     "check_layout",
