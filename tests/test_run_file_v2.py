@@ -117,12 +117,31 @@ FRESH = [
     ("paper", "fttpnn", "python", "timing.duration=0.01"),
     ("paper", "fttpnn", "compiled", "timing.duration=0.01"),
     ("paper", "pid", "python", "timing.duration=0.01", 'timing.mode="continuous"'),
+    ("paper", "fttpnn", "compiled", "timing.duration=0.01", 'timing.mode="continuous"'),
+    (
+        "paper",
+        "fttpnn",
+        "compiled",
+        "timing.duration=0.01",
+        "payload.mass=1.0",
+        "payload.time=0.004",
+        "plant.mass_scale=1.2",
+    ),
+    (
+        "paper",
+        "ctc",
+        "python",
+        "timing.duration=0.01",
+        "sensor.delay=2",
+        "sensor.counts_per_rev=4096",
+    ),
     ("ur5_pose", "fttpnn", "compiled", "timing.duration=0.003"),
+    ("panda", "fttpnn", "compiled", "timing.duration=0.003"),
     ("ur5", "robust", "python", "timing.duration=0.003", "sensor.q_noise=1e-4"),
 ]
 
 
-@pytest.mark.parametrize("case", FRESH, ids=lambda c: "-".join(c[:3]))
+@pytest.mark.parametrize("case", FRESH, ids=lambda c: "-".join(c[:3]) + f"-{len(c)}")
 def test_a_fresh_run_loads_as_it_was_simulated(case: tuple[str, ...], tmp_path: Path) -> None:
     run = _fresh(*case)
     path = run.save(tmp_path)
