@@ -1,7 +1,7 @@
 """Speed of the closed loop, as ratios measured in one run (docs/controller.md#speed).
 
     .venv/bin/python bench/run.py [--duration S] [--controllers fttpnn pid ...] [--repeat N]
-                                  [--no-scipy] [--reproduce] [--study]
+                                  [--no-scipy] [--reproduce] [--study] [--study-only]
                                   [--chain-controller NAME] [--chain-only] [--whole-only]
 
 Prints, in one run:
@@ -20,10 +20,13 @@ Prints, in one run:
    pose) and Panda, compiled and Python cost per step against their own Python-ABA floor;
 4. the cold start: a fresh ``python -m fttpnn_pin simulate`` of 0.01 s, imports included;
 5. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``;
-6. with ``--study``: a 20-run study on 1 and 2 local processes and a 2-worker Dask
-   LocalCluster, and the speed-ups: of the whole command (imports, starting the workers, the
-   figures and report included) and of its run phase (the time the command reports for
-   running the runs, worker start-up included), and the serial remainder.
+6. with ``--study`` (``--study-only``: that alone): a 20-run study on 1 and 2 local
+   processes and a 2-worker Dask LocalCluster (``--repeat`` rounds, the three alternated,
+   the fastest of each kept), and the speed-ups: of the whole command (imports, starting the
+   workers, the figures and report included) and of its run phase (the time the command
+   reports for running the runs, worker start-up included), and the serial remainder; then
+   a worker's per-run overhead: a warm process's ``run_task`` of the study's first run
+   against the compiled loop's own time in it.
 """
 
 from __future__ import annotations
@@ -133,6 +136,7 @@ def main() -> None:
         "--study", action="store_true", help="also time a 20-run study on 1, 2 and Dask workers"
     )
     parser.add_argument("--whole-only", action="store_true", help="only the whole arms")
+    parser.add_argument("--study-only", action="store_true", help="only the study speed-ups")
     args = parser.parse_args()
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={args.duration!r}"])
     simulate(apply_overrides(scenario, ["timing.duration=0.01"]), "fttpnn")  # imports
@@ -143,6 +147,10 @@ def main() -> None:
         return
     if args.whole_only:
         whole_arms(args.duration, args.repeat)
+        return
+    if args.study_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            study_speedup(Path(tmp), args.duration, args.repeat)
         return
 
     print(f"== sampled mode: {args.duration:g} s at Ts = 0.05 ms, {steps} steps, {aba_calls} ABA")
@@ -198,7 +206,7 @@ def main() -> None:
             )
             print(f"== reproduce --jobs 2: {time.perf_counter() - started:.1f} s")
         if args.study:
-            study_speedup(Path(tmp), args.duration)
+            study_speedup(Path(tmp), args.duration, args.repeat)
 
 
 WHOLE = ("ur5", "ur5_pose", "panda")
@@ -243,30 +251,59 @@ duration = {duration!r}
 """
 
 
-def study_speedup(tmp: Path, duration: float) -> None:
+def study_speedup(tmp: Path, duration: float, repeat: int = 1) -> None:
     """A 20-run study (summaries only) on 1 and 2 local processes and a 2-worker Dask
-    LocalCluster, each from a fresh process: wall times and the speed-ups, measured now."""
+    LocalCluster, each from a fresh process, ``repeat`` rounds of the three alternated (the
+    fastest of each kept: the machine's other load cancels): wall times and the speed-ups,
+    measured now; then the per-run overhead of a warm worker (:func:`run_overhead`)."""
     path = tmp / "bench_study.toml"
     path.write_text(STUDY.format(duration=duration))
+    where = {"1 process": ["--jobs", "1"], "2 processes": ["--jobs", "2"],
+             "Dask local:2": ["--dask", "local:2"]}  # fmt: skip
     walls: dict[str, tuple[float, float]] = {}
-    for label, where in (("1 process", ["--jobs", "1"]), ("2 processes", ["--jobs", "2"]),
-                         ("Dask local:2", ["--dask", "local:2"])):  # fmt: skip
-        out = tmp / f"study_{len(walls)}"
-        started = time.perf_counter()
-        done = subprocess.run(
-            [sys.executable, "-m", "fttpnn_pin", "study", str(path), "--out", str(out), *where],
-            check=True, capture_output=True, text=True,
-        )  # fmt: skip
-        whole = time.perf_counter() - started
-        ran = re.search(r"(\d+) runs in ([0-9.]+) s", done.stdout + done.stderr)
-        if ran is None:
-            raise SystemExit(f"the study printed no run time: {done.stderr[-500:]!r}")
-        walls[label] = (whole, float(ran.group(2)))
+    for round_ in range(max(1, repeat)):
+        for label, options in where.items():
+            out = tmp / f"study_{round_}_{len(walls)}"
+            started = time.perf_counter()
+            done = subprocess.run(
+                [sys.executable, "-m", "fttpnn_pin", "study", str(path), "--out", str(out),
+                 *options],
+                check=True, capture_output=True, text=True,
+            )  # fmt: skip
+            whole = time.perf_counter() - started
+            ran = re.search(r"(\d+) runs in ([0-9.]+) s", done.stdout + done.stderr)
+            if ran is None:
+                raise SystemExit(f"the study printed no run time: {done.stderr[-500:]!r}")
+            best = walls.get(label, (np.inf, np.inf))
+            walls[label] = (min(best[0], whole), min(best[1], float(ran.group(2))))
     one, one_runs = walls["1 process"]
-    print(f"== study of 20 runs of {duration:g} s (wall time of the whole command; of its runs)")
+    print(f"== study of 20 runs of {duration:g} s (wall time of the whole command; of its runs; "
+          f"best of {max(1, repeat)})")  # fmt: skip
     for label, (whole, runs) in walls.items():
         print(f"{label:>14}: {whole:6.1f} s  speed-up {one / whole:4.2f}x;  runs {runs:6.1f} s  "
               f"speed-up {one_runs / runs:4.2f}x;  the rest {whole - runs:4.1f} s")  # fmt: skip
+    run_overhead(tmp, path, max(1, repeat))
+
+
+def run_overhead(tmp: Path, study: Path, repeat: int) -> None:
+    """Print a warm worker's per-run overhead: what :func:`run_task` spends on the study's
+    first run (fttpnn) besides the compiled loop — reading the task, prepare, finishing the
+    logs, the summary, summary.json — as a share of the loop's own time (the fastest of
+    ``repeat`` after one run that warms the worker's kept checks)."""
+    from fttpnn_pin.scenario.core import scenario_to_dict
+    from fttpnn_pin.study.executors import Task, run_task
+    from fttpnn_pin.study.expand import expand
+    from fttpnn_pin.study.study_file import load_study
+
+    first = expand(load_study(study))[0]
+    task = Task(first.id, first.controller, scenario_to_dict(first.scenario),
+                str(tmp / "overhead" / first.id))  # fmt: skip
+    run_task(task)  # the worker's first run of this scenario: its checks, kept
+    best = min((run_task(task) for _ in range(repeat)), key=lambda r: r["wall_time"])
+    wall, loop = best["wall_time"], best["loop_time"]
+    print(f"per-run overhead of a warm worker ({first.controller}, {first.scenario.timing.steps}"
+          f" steps): task {wall:.3f} s, loop {loop:.3f} s: {wall - loop:.3f} s, "
+          f"{100 * (wall - loop) / loop:.1f} % of the loop")  # fmt: skip
 
 
 if __name__ == "__main__":

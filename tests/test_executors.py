@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from pathlib import Path
 
@@ -109,3 +110,62 @@ def test_a_worker_is_born_deaf_to_ctrl_c_and_the_command_is_not() -> None:
     assert signal.pthread_sigmask(signal.SIG_BLOCK, set()) == before
     assert queue.get(timeout=60) is True
     worker.join(timeout=60)
+
+
+def _tasks(spec, folder: Path) -> list:
+    from fttpnn_pin.scenario.core import scenario_to_dict
+    from fttpnn_pin.study.executors import Task
+
+    return [Task(r.id, r.controller, scenario_to_dict(r.scenario), str(folder / r.id))
+            for r in expand(spec)]  # fmt: skip
+
+
+def test_chunks_hold_enough_steps_and_leave_the_workers_balanced(spec, tmp_path) -> None:
+    from fttpnn_pin.study.executors import CHUNK_STEPS, chunks
+
+    tasks = _tasks(spec, tmp_path)  # 8 runs of 0.05 s: 1000 steps each
+    assert [len(c) for c in chunks(tasks, 2)] == [1] * 8  # 4 chunks a worker at least
+    assert [len(c) for c in chunks(tasks, 1)] == [2] * 4
+    many = tasks * 1000  # the steps bind: 200 runs of 1000 steps
+    cut = chunks(many, 2)
+    assert [t for c in cut for t in c] == many  # in order, none lost or doubled
+    assert max(len(c) for c in cut) == CHUNK_STEPS // 1000 and len(cut) >= 8
+    long = [dataclasses.replace(t, scenario={**t.scenario, "timing": {
+        **t.scenario["timing"], "duration": 10.0}}) for t in tasks]  # fmt: skip
+    assert [len(c) for c in chunks(long, 1)] == [1] * 8  # 200,000 steps: a chunk each
+
+
+def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, monkeypatch) -> None:
+    """Chunks of 4 runs on 2 workers: the third run of the first chunk kills its worker.
+    The two before it came back already and are not run again; the killed one and the one
+    after it run on the worker that replaces it; every run comes back once, and the files
+    are those of the runs made in this process."""
+    from fttpnn_pin.study import executors
+
+    monkeypatch.setattr(executors, "CHUNKS_PER_WORKER", 1)
+    tasks = _tasks(spec, tmp_path / "pool")
+    victim = tasks[2].id
+    monkeypatch.setenv("FTTPNN_STUDY_KILL", victim)
+    records: list[dict] = []
+    pool = LocalPool(2)
+    try:
+        pool.run(tasks, records.append)
+    finally:
+        pool.close()
+    assert sorted(r["id"] for r in records) == sorted(t.id for t in tasks)
+    assert (tmp_path / "pool" / f".{victim}.killed").is_file()
+    assert all(r["summary"]["failed"] is None for r in records)
+    monkeypatch.delenv("FTTPNN_STUDY_KILL")
+    here = _tasks(spec, tmp_path / "here")
+    InProcess().run(here, lambda record: None)
+    for task in tasks:
+        mine = (Path(task.folder) / "summary.json").read_bytes()
+        assert mine == (tmp_path / "here" / task.id / "summary.json").read_bytes()
+
+
+def test_a_pool_is_warm_before_its_first_run_and_closes_its_workers() -> None:
+    pool = LocalPool(2)
+    workers = [w.process for w in pool._workers]
+    assert len(workers) == 2 and all(p.is_alive() for p in workers)
+    pool.close()
+    assert not any(p.is_alive() for p in workers)

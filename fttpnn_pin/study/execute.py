@@ -14,12 +14,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import FttpnnError
-from ..scenario.core import Scenario, scenario_to_dict
 from .executors import Task, make_executor
 from .progress import RunProgress
+
+if TYPE_CHECKING:  # the scenario layer (pinocchio, the controllers) only when runs are made
+    from ..scenario.core import Scenario
 
 __all__ = ["RunFailedError", "RunSpec", "execute"]
 
@@ -70,6 +72,8 @@ def execute(
     Raises:
         RunFailedError: a run the package refused (not a divergence), naming it.
     """
+    from ..scenario.core import scenario_to_dict
+
     tasks = [
         Task(s.name, s.controller, scenario_to_dict(scenarios[s.name]),
              str(runs_dir.resolve() / s.name), keep=s.keep, reduce=True,

@@ -7,11 +7,18 @@ is a run the package refuses (its message is recorded). Executors only decide wh
 :func:`run_task` runs and retry a run whose worker died:
 
 - :class:`InProcess` (``--jobs 1``);
-- :class:`LocalPool` (``--jobs N``): a ``spawn`` process pool, rebuilt after a worker dies;
+- :class:`LocalPool` (``--jobs N``): ``N`` spawned worker processes, started when the pool
+  is made (they import the package while the command loads and expands the study) and kept
+  warm for every run of the command; each is sent its runs in chunks (:func:`chunks`) and
+  streams back one record per run; a worker that dies loses only the run it was running,
+  and is replaced;
 - :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): the tasks go to a
   Dask scheduler, which reschedules the task of a worker that dies.
 
-A run whose worker died :data:`ATTEMPTS` times is recorded as failed. Workers die with the
+In each worker, :func:`fttpnn_pin.sim.setup.prepare` keeps what depends only on a
+scenario's sections (the arm, the reference, a passed path check), so a study's runs of one
+scenario do those once per worker. A run whose worker died :data:`ATTEMPTS` times is
+recorded as failed. Workers die with the
 command, however it dies (SIGKILL included): :func:`die_with_parent` runs first in every
 pool worker and every ``local:N`` Dask worker. :func:`check_workers` bounds ``--jobs`` and
 ``local:N`` by what the machine holds and checks a ``--dask`` address's form, before anything
@@ -24,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import multiprocessing
 import os
 import re
@@ -31,27 +39,27 @@ import signal
 import sys
 import threading
 import time
+import traceback
+from collections import deque
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from multiprocessing.connection import wait as wait_for
 from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, FttpnnError, SimulationDiverged
 from ..files import atomic_write_text, json_text
-from ..scenario.core import scenario_from_dict
-from ..sim.loop import simulate
-from ..sim.metrics import scenario_divergence, summarize
-from .measure import reduce_run
 
 __all__ = [
     "ATTEMPTS",
     "DaskExecutor",
     "InProcess",
     "LocalPool",
+    "RunError",
     "Task",
     "check_workers",
+    "chunks",
     "die_with_parent",
     "make_executor",
     "run_task",
@@ -67,6 +75,13 @@ WORKER_MEMORY = 256 * 2**20
 fresh process (2026-12-17; pinocchio, yourdfpy and the run's logs), rounded up."""
 WATCH_PERIOD = 0.5
 """How often a worker's watchdog looks for its parent [s]."""
+CHUNK_STEPS = 200_000
+"""Control steps a chunk of runs sent to a local worker holds at least (a 10 s paper run:
+one run a chunk), so that the messages' cost (about a millisecond) is lost in the runs'."""
+CHUNKS_PER_WORKER = 4
+"""A study is cut into at least this many chunks per worker, so that the last ones balance."""
+STOP_WAIT = 5.0
+"""How long :meth:`LocalPool.close` waits for a worker to leave before it ends it [s]."""
 _PR_SET_PDEATHSIG = 1
 _DASK_ADDRESS = re.compile(r"(tcp|tls|ucx|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d+)")
 
@@ -112,14 +127,22 @@ def run_task(task: Task) -> Record:
     """Simulate one run and write its ``summary.json``; return its record.
 
     Returns:
-        ``{"id", "summary", "wall_time"}``; ``summary`` carries ``diverged`` (None, or when and
-        why) or ``failed`` (the package's message for a run it refused).
+        ``{"id", "summary", "wall_time", "loop_time"}``: ``summary`` carries ``diverged``
+        (None, or when and why) or ``failed`` (the package's message for a run it refused);
+        ``wall_time`` is the whole task's [s], ``loop_time`` the stepping's alone (None for a
+        run that did not finish) [s].
     """
+    from ..scenario.core import scenario_from_dict
+    from ..sim.loop import simulate
+    from ..sim.metrics import scenario_divergence, summarize
+    from .measure import reduce_run
+
     _killed_here(task)
     started = time.perf_counter()
     folder = Path(task.folder)
     scenario = scenario_from_dict(task.scenario)
     summary: dict[str, Any]
+    loop_time = None
     try:
         result = simulate(scenario, task.controller)
     except SimulationDiverged as exc:
@@ -128,6 +151,7 @@ def run_task(task: Task) -> Record:
         summary = {"controller": task.controller, "diverged": None, "failed": str(exc)}
     else:
         summary = {**summarize(result), "diverged": None, "failed": None}
+        loop_time = result.wall_time
         if task.reduce:
             summary["extra"] = reduce_run(result)
     summary = {**summary, **task.attach, "id": task.id}
@@ -137,7 +161,8 @@ def run_task(task: Task) -> Record:
     else:
         (folder / "run.npz").unlink(missing_ok=True)  # a stale file from an earlier run
         atomic_write_text(folder / "summary.json", json_text(summary))
-    return {"id": task.id, "summary": summary, "wall_time": time.perf_counter() - started}
+    return {"id": task.id, "summary": summary, "wall_time": time.perf_counter() - started,
+            "loop_time": loop_time}  # fmt: skip
 
 
 def _failed(task: Task, reason: str) -> Record:
@@ -147,7 +172,7 @@ def _failed(task: Task, reason: str) -> Record:
     folder = Path(task.folder)
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write_text(folder / "summary.json", json_text(summary))
-    return {"id": task.id, "summary": summary, "wall_time": None}
+    return {"id": task.id, "summary": summary, "wall_time": None, "loop_time": None}
 
 
 def die_with_parent(parent: int) -> None:
@@ -201,11 +226,81 @@ def _sigint_held() -> Iterator[None]:
 
 
 def _start_worker(parent: int) -> None:
-    """A pool worker's initializer: die with the command, and ignore Ctrl-C — it reaches the
-    whole process group, and the command stops the pool and says so once
-    (:mod:`fttpnn_pin.cli.interrupt`)."""
+    """A pool worker's start: die with the command, ignore Ctrl-C — it reaches the whole
+    process group, and the command stops the pool and says so once
+    (:mod:`fttpnn_pin.cli.interrupt`) — and import the engine now, before the first run."""
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    from ..sim import engine, loop  # noqa: F401  (the package, pinocchio, the compiled loop)
+
+    engine.select("auto")
+
+
+def _serve(conn: Connection, parent: int) -> None:
+    """A local worker: run the chunks of tasks ``conn`` brings, in order, sending back
+    ``("done", record)`` per run, until it brings None or closes. A bug in a run (an
+    exception that is not the package's) goes back as ``("error", text)``."""
+    _start_worker(parent)
+    while True:
+        try:
+            chunk = conn.recv()
+        except EOFError:  # the command closed its end: nothing more to do
+            return
+        if chunk is None:
+            return
+        for task in chunk:
+            try:
+                record = run_task(task)
+            except Exception:
+                conn.send(("error", f"run {task.id}: {traceback.format_exc()}"))
+                return
+            conn.send(("done", record))
+
+
+def _steps(task: Task) -> float:
+    """A task's control steps, read from its scenario (1 if it does not say)."""
+    timing = task.scenario.get("timing") or {}
+    try:
+        return max(1.0, float(timing["duration"]) / float(timing["control_period"]))
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return 1.0
+
+
+def chunks(tasks: Sequence[Task], workers: int) -> list[list[Task]]:
+    """Cut ``tasks``, in order, into the chunks a local worker is sent at once.
+
+    A chunk takes runs until it holds :data:`CHUNK_STEPS` control steps, but never more than
+    ``len(tasks) / (CHUNKS_PER_WORKER * workers)`` runs (rounded up), so that no worker is
+    left with a long last chunk while the others wait. A study of 10 s paper runs goes one
+    run a chunk; one of 0.01 s runs, 50 a chunk or fewer.
+    """
+    most = max(1, math.ceil(len(tasks) / (CHUNKS_PER_WORKER * max(1, workers))))
+    out: list[list[Task]] = []
+    chunk: list[Task] = []
+    steps = 0.0
+    for task in tasks:
+        chunk.append(task)
+        steps += _steps(task)
+        if steps >= CHUNK_STEPS or len(chunk) >= most:
+            out.append(chunk)
+            chunk, steps = [], 0.0
+    if chunk:
+        out.append(chunk)
+    return out
+
+
+class RunError(FttpnnError):
+    """A run raised an error the package did not expect (a bug): its worker's traceback."""
+
+
+@dataclass(eq=False)
+class _Worker:
+    """One local worker: its process, the command's end of its pipe, and the runs of the
+    chunk sent to it that have not come back yet (the first is the one running)."""
+
+    process: Any
+    conn: Connection
+    sent: deque[Task] = field(default_factory=deque)
 
 
 def most_workers() -> tuple[int, str]:
@@ -277,65 +372,136 @@ class InProcess:
 
 
 class LocalPool:
-    """A pool of ``jobs`` spawned processes; rebuilt (and the lost runs retried) when a
-    worker dies.
+    """``jobs`` spawned worker processes, started here and kept for every :meth:`run` until
+    :meth:`close`.
+
+    Each worker imports the package as it starts (while the command goes on: loading and
+    expanding the study), then runs the chunk of runs (:func:`chunks`) it is sent, in order,
+    and sends each run's record back when it ends; it is sent the next chunk when the last
+    record of its chunk is in (a worker waiting in its pipe: the command's send never
+    blocks on a busy one). A worker that dies loses the run it was running — it loses an
+    attempt; the runs after it in its chunk go back to the front of the queue — and a new
+    worker takes its place while the others go on.
 
     Args:
-        jobs: worker processes (>= 2).
+        jobs: worker processes (>= 1).
     """
 
     def __init__(self, jobs: int) -> None:
         self.jobs = jobs
         self.description = f"{jobs} local processes"
         self._context = multiprocessing.get_context("spawn")
+        self._workers: list[_Worker] = []
+        try:
+            for _ in range(jobs):
+                self._workers.append(self._spawn())
+        except BaseException:
+            self.close()
+            raise
+
+    def _spawn(self) -> _Worker:
+        """Start one worker (Ctrl-C held meanwhile: it inherits the signal mask)."""
+        mine, theirs = self._context.Pipe()
+        with _sigint_held():
+            process = self._context.Process(
+                target=_serve, args=(theirs, os.getpid()), name="fttpnn-worker", daemon=True
+            )
+            process.start()
+        theirs.close()
+        return _Worker(process, mine)
 
     def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
-        """Run ``tasks`` on the pool, calling ``on_done`` with each record as it finishes.
+        """Run ``tasks`` on the workers, calling ``on_done`` with each record as it comes.
 
-        At most ``jobs`` runs are in flight, so every submitted run has started: when a
-        worker dies, exactly those runs lose an attempt and go back to the queue.
+        Raises:
+            RunError: a run raised an error that is not the package's (its traceback).
         """
-        queue = list(tasks)[::-1]  # popped from the end: the study's order
-        attempts: dict[str, int] = {}
-        while queue:
-            pool = ProcessPoolExecutor(
-                self.jobs,
-                mp_context=self._context,
-                initializer=_start_worker,
-                initargs=(os.getpid(),),
-            )
-            running: dict[Any, Task] = {}
-            try:
-                while queue or running:
-                    while queue and len(running) < self.jobs:
-                        task = queue.pop()
-                        attempts[task.id] = attempts.get(task.id, 0) + 1
-                        with _sigint_held():
-                            running[pool.submit(run_task, task)] = task
-                    done, _ = wait(running, return_when=FIRST_COMPLETED)
-                    broken = []
-                    for future in done:
-                        task = running.pop(future)
+        queue = deque(chunks(tasks, self.jobs))
+        deaths: dict[str, int] = {}
+        try:
+            while len(self._workers) < self.jobs:  # after close: a pool made anew
+                self._workers.append(self._spawn())
+            while queue or any(w.sent for w in self._workers):
+                for worker in list(self._workers):
+                    if queue and not worker.sent:
+                        worker.sent.extend(queue.popleft())
                         try:
-                            on_done(future.result())
-                        except BrokenProcessPool:
-                            broken.append(task)
-                    if broken:  # a worker died: every run in flight is lost with the pool
-                        broken += list(running.values())
-                        running.clear()
-                        for task in broken:
-                            if attempts[task.id] >= ATTEMPTS:
-                                on_done(_failed(task, f"its worker died {ATTEMPTS} times"))
-                            else:
-                                queue.append(task)
-                        break
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
-            pool.shutdown(wait=True, cancel_futures=True)
+                            worker.conn.send(list(worker.sent))
+                        except OSError:  # it died idle: its chunk goes to the next one
+                            self._replace(worker, queue, deaths, on_done, ran=False)
+                by_wait: dict[Any, _Worker] = {w.conn: w for w in self._workers if w.sent}
+                by_wait.update({w.process.sentinel: w for w in self._workers if w.sent})
+                for ready in wait_for(list(by_wait)):
+                    worker = by_wait[ready]
+                    if worker in self._workers and not self._receive(worker, on_done):
+                        self._replace(worker, queue, deaths, on_done)
+        except BaseException:
+            self._stop(at_once=True)
+            raise
+
+    def _receive(self, worker: _Worker, on_done: OnDone) -> bool:
+        """Take every record ``worker`` has sent; False when it is dead."""
+        try:
+            while worker.conn.poll():
+                kind, value = worker.conn.recv()
+                if kind == "error":
+                    raise RunError(value)
+                task = worker.sent.popleft()
+                if task.id != value["id"]:  # a worker runs its chunk in order
+                    raise RunError(f"a worker sent run {value['id']} for {task.id}")
+                on_done(value)
+        except (EOFError, OSError):
+            return False
+        return bool(worker.process.is_alive())
+
+    def _replace(
+        self,
+        worker: _Worker,
+        queue: deque[list[Task]],
+        deaths: dict[str, int],
+        on_done: OnDone,
+        ran: bool = True,
+    ) -> None:
+        """A worker died: its running run loses an attempt (or fails; none if it died before
+        it was sent its chunk: ``ran`` False), the rest of its chunk goes back to the front of
+        the queue, and a new worker takes its place."""
+        lost = list(worker.sent)
+        worker.conn.close()
+        worker.process.join(timeout=STOP_WAIT)
+        self._workers.remove(worker)
+        if lost and not ran:
+            queue.appendleft(lost)
+        elif lost:
+            running, rest = lost[0], lost[1:]
+            deaths[running.id] = deaths.get(running.id, 0) + 1
+            if deaths[running.id] >= ATTEMPTS:
+                on_done(_failed(running, f"its worker died {ATTEMPTS} times"))
+            else:
+                rest.insert(0, running)
+            if rest:
+                queue.appendleft(rest)
+        self._workers.append(self._spawn())
+
+    def _stop(self, at_once: bool) -> None:
+        """End every worker: asked to leave (or, ``at_once``, terminated), then joined."""
+        for worker in self._workers:
+            with contextlib.suppress(OSError, ValueError):
+                if at_once:
+                    worker.process.terminate()
+                else:
+                    worker.conn.send(None)
+        deadline = time.monotonic() + STOP_WAIT
+        for worker in self._workers:
+            worker.process.join(timeout=max(0.0, deadline - time.monotonic()))
+            if worker.process.is_alive():
+                worker.process.kill()
+                worker.process.join()
+            worker.conn.close()
+        self._workers = []
 
     def close(self) -> None:
-        """Nothing held between runs."""
+        """Let the workers go (they leave when their pipe says so)."""
+        self._stop(at_once=False)
 
 
 class DaskExecutor:
