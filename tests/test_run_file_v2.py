@@ -245,12 +245,41 @@ def _edited(tmp_path: Path, edit: object) -> Path:
         (lambda i, a: a.update(x=np.zeros((41, 2))), "leaves out ['x'], which the file also"),
         (lambda i, a: i.update(t0="0"), "t0 = '0' is not a time"),
         (lambda i, a: i.update(urdf_text=5), "urdf_text is not the URDF's text"),
+        (
+            lambda i, a: (
+                i.update(rows=40)
+                or a.update({k: v[:40] for k, v in a.items() if k in ("q", "dq", "tau")})
+            ),
+            "rows = 40 but its scenario runs 41 instants",
+        ),
     ],
 )
 def test_a_damaged_v2_file_is_refused_in_one_line(tmp_path: Path, edit: object, words: str) -> None:
     with pytest.raises(RunFileError, match=re.escape(words)) as caught:
         load_run(_edited(tmp_path, edit))
     assert "\n" not in str(caught.value) and "bad.npz" in str(caught.value)
+
+
+@pytest.mark.parametrize(
+    ("edit", "words"),
+    [
+        (
+            lambda m: m["scenario"]["timing"].update(control_period=-1.0),
+            "its meta.scenario no longer builds a scenario (timing.control_period",
+        ),
+        (lambda m: m.pop("scenario"), "but its meta has no scenario to rebuild them from"),
+        (lambda m: m.update(task="pose"), "orientation = None is not a pose's rotation vector"),
+    ],
+)
+def test_what_a_rebuild_needs_is_checked_on_load(tmp_path: Path, edit: object, words: str) -> None:
+    _fresh("paper", "pid", "python", "timing.duration=0.002").save(tmp_path / "good")
+    data = dict(np.load(tmp_path / "good" / "run.npz"))
+    meta = json.loads(str(data.pop("meta")))
+    edit(meta)  # type: ignore[operator]
+    np.savez(tmp_path / "bad.npz", meta=np.array(json.dumps(meta)), **data)
+    with pytest.raises(RunFileError, match=re.escape(words)) as caught:
+        load_run(tmp_path / "bad.npz")
+    assert "\n" not in str(caught.value)
 
 
 def test_left_out_arrays_count_against_memory(tmp_path: Path) -> None:

@@ -67,7 +67,7 @@ import numpy as np
 
 from ..errors import ConfigError, RunFileError
 from ..files import atomic_write, atomic_write_text, json_safe, json_text
-from ..scenario.core import SECTIONS
+from ..scenario.core import SECTIONS, scenario_from_dict
 from ..values import MAX_DEPTH, check_depth, normalise
 from .derive import DERIVABLE, ROW_ARRAYS, TASK_DERIVED, ArrayHeader, RunArrays, grid, same_bits
 from .setup import available_memory
@@ -664,6 +664,15 @@ def _derived_headers(
                 f"it leaves out {task} but its meta has no scenario to rebuild them from; "
                 "re-run the simulation"
             )
+        try:
+            steps = scenario_from_dict(dict(meta["scenario"])).timing.steps
+        except ConfigError as exc:
+            raise RunFileError(
+                f"its meta.scenario no longer builds a scenario ({exc}), so {task} cannot be "
+                "rebuilt: re-run the simulation"
+            ) from None
+        if steps + 1 != rows:
+            raise bad(f"rows = {rows} but its scenario runs {steps + 1:,} instants")
         m = meta.get("m")
         if isinstance(m, bool) or not isinstance(m, int) or m < 1:
             raise RunFileError(
