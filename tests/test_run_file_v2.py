@@ -169,10 +169,20 @@ def test_derived_arrays_are_built_lazily_and_kept(tmp_path: Path) -> None:
     cache = run.arrays._cache
     assert run.xd.shape == (101, 2) and "x" not in cache  # the reference needs no kinematics
     x = run.x
-    assert run["x"] is x and run.arrays["x"] is x and "dx" in cache  # x and dx: one pass
+    assert run["x"] is x and run.arrays["x"] is x and "dx" not in cache  # x: forward kinematics
     assert run.tau_cmd is run.tau  # no actuator: the command is the applied torque
+    other = load_run(tmp_path)
+    assert other.dx.shape == (101, 2) and "x" in other.arrays._cache  # dx's pass makes x too
+    assert same_bits(other.x, x)  # Arm.kinematics's x and Arm.tip_coordinates's: the same bits
     with pytest.raises(AttributeError):
         _ = run.nothing
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_x_alone_is_the_kinematics_x(name: str, tmp_path: Path) -> None:
+    v1 = load_run(V1 / name)
+    dataclasses.replace(v1, derived=TASK_DERIVED).save(tmp_path)
+    assert same_bits(load_run(tmp_path).x, v1.x)  # x before dx: Arm.tip_coordinates alone
 
 
 def test_every_cuts_rows_and_rebuilds_only_those(tmp_path: Path) -> None:

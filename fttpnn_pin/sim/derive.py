@@ -8,8 +8,9 @@ functions the run used, so the values are those of the run to the bit:
 - ``t`` = t0 + k Ts (k = 0 .. N-1), the grid :func:`~fttpnn_pin.sim.setup.make_reference`
   builds (t0 = 0: ``np.arange(N) * Ts``);
 - ``x``, ``dx``: :meth:`Arm.kinematics <fttpnn_pin.model.arm.Arm.kinematics>` at each row's
-  true (q, dq), as the Python loop records them (the compiled engine's x is the same to the
-  bit; its dx, Eigen's J dq, differs from numpy's by about 1e-15 m/s);
+  true (q, dq), as the Python loop records them (x alone: ``Arm.tip_coordinates``, the same
+  forward kinematics and bits at a quarter of the cost; the compiled engine's x is the same
+  to the bit; its dx, Eigen's J dq, differs from numpy's by about 1e-15 m/s);
 - ``xd``, ``dxd``, ``bound_lo``, ``bound_hi``: :func:`~fttpnn_pin.sim.setup.make_reference`
   on the saved scenario (a pose task's orientation as saved) and
   :func:`~fttpnn_pin.sim.recorder.reference_arrays`;
@@ -249,7 +250,7 @@ class RunArrays(Mapping[str, np.ndarray]):
             return {"tau_cmd": self["tau"]}
         try:
             if name in ("x", "dx"):
-                return self._kinematics()
+                return self._kinematics(name)
             arrays, beta, funnel = self._reference()
             if name in arrays:
                 return {k: v for k, v in arrays.items() if k in self.derived}
@@ -265,7 +266,11 @@ class RunArrays(Mapping[str, np.ndarray]):
         except FttpnnError as exc:
             raise RunFileError(f"the run's {name} cannot be rebuilt: {exc}") from None
 
-    def _kinematics(self) -> dict[str, np.ndarray]:
+    def _kinematics(self, name: str) -> dict[str, np.ndarray]:
+        """x alone by :meth:`Arm.tip_coordinates <fttpnn_pin.model.arm.Arm.tip_coordinates>`
+        (Pinocchio's forward kinematics: the same bits as the loop's ``Arm.kinematics`` x, at
+        a quarter of its cost, 4 against 16 us a row); dx by ``Arm.kinematics`` itself (x too,
+        from the same pass, when it is still to be built)."""
         arm = self.arm()
         q, dq = self["q"], self["dq"]
         if arm.n != q.shape[1] or arm.m != int(self.meta.get("m", arm.m)):
@@ -274,10 +279,18 @@ class RunArrays(Mapping[str, np.ndarray]):
                 f"{q.shape[1]} and {self.meta.get('m')}; restore its URDF or re-run it"
             )
         data = arm.new_data()
-        x, dx = np.empty((q.shape[0], arm.m)), np.empty((q.shape[0], arm.m))
+        x = np.empty((q.shape[0], arm.m))
+        if name == "x":
+            for k in range(q.shape[0]):
+                x[k] = arm.tip_coordinates(data, q[k])
+            return {"x": x}
+        dx = np.empty((q.shape[0], arm.m))
         for k in range(q.shape[0]):  # the Python loop's computation, row by row
             x[k], dx[k], _jac, _jdot = arm.kinematics(data, q[k], dq[k])
-        return {name: value for name, value in (("x", x), ("dx", dx)) if name in self.derived}
+        made = {"dx": dx}
+        if "x" in self.derived and "x" not in self._cache:
+            made["x"] = x
+        return made
 
 
 def _cut(name: str, value: np.ndarray, k: int) -> np.ndarray:
