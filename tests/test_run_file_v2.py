@@ -278,6 +278,7 @@ def test_a_damaged_v2_file_is_refused_in_one_line(tmp_path: Path, edit: object, 
             "its meta.scenario no longer builds a scenario (timing.control_period",
         ),
         (lambda m: m.pop("scenario"), "but its meta has no scenario to rebuild them from"),
+        (lambda m: m.pop("control_period"), "leaves out t but its meta has no control_period"),
         (lambda m: m.update(task="pose"), "orientation = None is not a pose's rotation vector"),
     ],
 )

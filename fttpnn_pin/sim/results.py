@@ -657,6 +657,11 @@ def _derived_headers(
         isinstance(t0, bool) or not isinstance(t0, (int, float)) or not math.isfinite(t0)
     ):
         raise bad(f"t0 = {t0!r} is not a time [s]")
+    if "t" in names and "control_period" not in meta:
+        raise RunFileError(
+            "it leaves out t but its meta has no control_period to rebuild it from; re-run "
+            "the simulation"
+        )
     task = [n for n in names if n in TASK_DERIVED]
     if task:
         if not isinstance(meta.get("scenario"), dict):
