@@ -170,9 +170,9 @@ class Run:
 
         Rows 0, k, 2k, ... of every per-instant array (t, q, dq, the torques, x, ..., eps);
         the model log (``t_model``, H_x, C_x, g_x, ``nullspace_drift``) is kept whole. A run
-        loaded from a v2 file rebuilds its left-out arrays for those rows only (a 10 s run's
-        x at k = 20: 1/20 of the 2.7 s pass). The meta gains ``"every": k``; metrics want
-        the full run, and :meth:`save` refuses a cut one.
+        loaded from a v2 file rebuilds its left-out arrays for those rows only (at k = 20, a
+        twentieth of the kinematics; the reference is built whole and cut). The meta gains
+        ``"every": k``; metrics want the full run, and :meth:`save` refuses a cut one.
 
         Args:
             k: the stride, >= 1 (1: this run).
