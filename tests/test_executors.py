@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import sys
 from pathlib import Path
 
 import pytest
@@ -169,3 +170,20 @@ def test_a_pool_is_warm_before_its_first_run_and_closes_its_workers() -> None:
     assert len(workers) == 2 and all(p.is_alive() for p in workers)
     pool.close()
     assert not any(p.is_alive() for p in workers)
+
+
+def test_a_worker_is_forked_only_from_a_command_with_one_thread() -> None:
+    import threading
+
+    from fttpnn_pin.study.executors import start_method
+
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        assert start_method() == "fork"
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert start_method() == "spawn"  # a copy could inherit a lock the thread held
+    finally:
+        stop.set()
+        other.join()

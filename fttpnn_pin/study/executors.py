@@ -7,11 +7,11 @@ is a run the package refuses (its message is recorded). Executors only decide wh
 :func:`run_task` runs and retry a run whose worker died:
 
 - :class:`InProcess` (``--jobs 1``);
-- :class:`LocalPool` (``--jobs N``): ``N`` spawned worker processes, started when the pool
-  is made (they import the package while the command loads and expands the study) and kept
-  warm for every run of the command; each is sent its runs in chunks (:func:`chunks`) and
-  streams back one record per run; a worker that dies loses only the run it was running,
-  and is replaced;
+- :class:`LocalPool` (``--jobs N``): ``N`` worker processes, started when the pool is made
+  (forked from the command, the package imported already; spawned where fork is unsafe:
+  :func:`start_method`) and kept warm for every run of the command; each is sent its runs
+  in chunks (:func:`chunks`) and streams back one record per run; a worker that dies loses
+  only the run it was running, and is replaced;
 - :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): the tasks go to a
   Dask scheduler, which reschedules the task of a worker that dies.
 
@@ -63,6 +63,7 @@ __all__ = [
     "die_with_parent",
     "make_executor",
     "run_task",
+    "start_method",
 ]
 
 ATTEMPTS = 3
@@ -289,6 +290,17 @@ def chunks(tasks: Sequence[Task], workers: int) -> list[list[Task]]:
     return out
 
 
+def start_method() -> str:
+    """How a local worker starts: ``fork`` on Linux from a command with one thread — the
+    worker is a copy of the command, the package and the engine imported already (a spawned
+    worker spends 1-2.5 s importing them, on a core the runs need) — else ``spawn`` (macOS,
+    where fork is unsafe, and a command with threads, e.g. a progress bar's: a forked copy
+    could inherit a lock another thread held)."""
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
+
+
 class RunError(FttpnnError):
     """A run raised an error the package did not expect (a bug): its worker's traceback."""
 
@@ -372,16 +384,16 @@ class InProcess:
 
 
 class LocalPool:
-    """``jobs`` spawned worker processes, started here and kept for every :meth:`run` until
+    """``jobs`` worker processes, started here and kept for every :meth:`run` until
     :meth:`close`.
 
-    Each worker imports the package as it starts (while the command goes on: loading and
-    expanding the study), then runs the chunk of runs (:func:`chunks`) it is sent, in order,
-    and sends each run's record back when it ends; it is sent the next chunk when the last
-    record of its chunk is in (a worker waiting in its pipe: the command's send never
-    blocks on a busy one). A worker that dies loses the run it was running — it loses an
-    attempt; the runs after it in its chunk go back to the front of the queue — and a new
-    worker takes its place while the others go on.
+    Each worker starts as :func:`start_method` says (a spawned one imports the package and
+    the engine first, while the command goes on), then runs the chunk of runs
+    (:func:`chunks`) it is sent, in order, and sends each run's record back when it ends;
+    it is sent the next chunk when the last record of its chunk is in (a worker waiting in
+    its pipe: the command's send never blocks on a busy one). A worker that dies loses the
+    run it was running — it loses an attempt; the runs after it in its chunk go back to the
+    front of the queue — and a new worker takes its place while the others go on.
 
     Args:
         jobs: worker processes (>= 1).
@@ -390,7 +402,6 @@ class LocalPool:
     def __init__(self, jobs: int) -> None:
         self.jobs = jobs
         self.description = f"{jobs} local processes"
-        self._context = multiprocessing.get_context("spawn")
         self._workers: list[_Worker] = []
         try:
             for _ in range(jobs):
@@ -401,9 +412,10 @@ class LocalPool:
 
     def _spawn(self) -> _Worker:
         """Start one worker (Ctrl-C held meanwhile: it inherits the signal mask)."""
-        mine, theirs = self._context.Pipe()
+        context: Any = multiprocessing.get_context(start_method())  # fork's or spawn's
+        mine, theirs = context.Pipe()
         with _sigint_held():
-            process = self._context.Process(
+            process = context.Process(
                 target=_serve, args=(theirs, os.getpid()), name="fttpnn-worker", daemon=True
             )
             process.start()
