@@ -104,6 +104,7 @@ KIND_RULES: dict[str, tuple[str, ...]] = {
     "reproduction": (
         "runs/*/run.npz",
         "runs/*/summary.json",
+        "runs/*/wall.json",
         "fig*.png",
         "report.md",
         "report.html",

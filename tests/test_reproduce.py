@@ -248,15 +248,64 @@ def test_progress_lines_name_each_run_once_when_it_finishes(
     assert "\r" not in err  # not a terminal: no progress bar
 
 
+def _run_files(out: Path) -> list[Path]:
+    """Every file under runs/ but the wall times (wall.json: how long a run took here)."""
+    return sorted(
+        p.relative_to(out)
+        for p in (out / "runs").rglob("*")
+        if p.is_file() and p.name != "wall.json"
+    )
+
+
 def test_jobs_do_not_change_any_file(serial: tuple[Path, str, Path, Path], parallel: Path) -> None:
     out = serial[0]
-    files = sorted(p.relative_to(out) for p in (out / "runs").rglob("*") if p.is_file())
-    assert files == sorted(
-        p.relative_to(parallel) for p in (parallel / "runs").rglob("*") if p.is_file()
-    )
+    files = _run_files(out)
+    assert files == _run_files(parallel)
     kept = sum(spec.keep for spec in PLAN.runs)
     assert len(files) >= len(PLAN.runs) + kept - 2  # summaries, and the kept runs' arrays
     for rel in files:
+        assert (out / rel).read_bytes() == (parallel / rel).read_bytes(), rel
+    for name in FIGURES:
+        assert (out / name).read_bytes() == (parallel / name).read_bytes(), name
+
+
+def test_a_rerun_redoes_only_the_missing_and_damaged_runs(
+    parallel: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The runs of an earlier out are taken (hard links), not rerun; a missing summary, a
+    damaged one and a damaged run.npz are redone; a failure after the runs leaves the earlier
+    out as it was, and the rerun after it runs nothing."""
+    import shutil
+
+    from fttpnn_pin.paper import reproduction
+
+    out = tmp_path / "out"
+    shutil.copytree(parallel, out)
+    (out / "runs" / "pid" / "summary.json").unlink()
+    (out / "runs" / "fttpnn_T2" / "summary.json").write_text('{"id": "trunc')
+    (out / "runs" / "ctc" / "run.npz").write_bytes(b"not a zip")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def broken(*args: Any, **kwargs: Any) -> Any:
+        raise RuntimeError("the figures broke")
+
+    monkeypatch.setattr(reproduction, "_render", broken)
+    err = io.StringIO()
+    with pytest.raises(RuntimeError, match="the figures broke"), contextlib.redirect_stderr(err):
+        main(["reproduce", "--out", str(out), "--duration", DURATION, "--jobs", "1"])
+    n = len(PLAN.runs)
+    # the damaged ones are not taken from the earlier out: they run (into the stage)
+    assert f"{n} runs, {n - 3} finished earlier, 3 to run on this process\n" in err.getvalue()
+    ran = re.findall(r"^\[\d+/\d+\] (\S+):", err.getvalue(), re.M)
+    assert sorted(ran) == ["ctc", "fttpnn_T2", "pid"]
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    monkeypatch.undo()
+    code, log = _reproduce(out, 1)
+    assert code == 0, log
+    assert f"reproduce: {n} runs, {n} finished earlier, 0 to run on this process" in log
+    assert not list(tmp_path.glob(".*"))  # the stage became out
+    assert _run_files(out) == _run_files(parallel)
+    for rel in _run_files(out):
         assert (out / rel).read_bytes() == (parallel / rel).read_bytes(), rel
     for name in FIGURES:
         assert (out / name).read_bytes() == (parallel / name).read_bytes(), name

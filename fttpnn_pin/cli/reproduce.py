@@ -27,8 +27,8 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "reproduce"
         "--out",
         metavar="DIR",
         default="results/reproduce",
-        help="output folder, replaced whole when the reproduction succeeds "
-        "(default: results/reproduce)",
+        help="output folder, replaced whole when the reproduction succeeds; a rerun resumes, "
+        "running only what is not finished (default: results/reproduce)",
     )
     parser.add_argument(
         "--jobs",

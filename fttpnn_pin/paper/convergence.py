@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ..sim.results import load_run
 from .plan import Plan
 from .report import Comparison, compare_metrics
 
@@ -43,8 +44,9 @@ def joint_difference(
     """
     fine_path, coarse_path = (path_a, path_b) if ts_a <= ts_b else (path_b, path_a)
     ratio = round(max(ts_a, ts_b) / min(ts_a, ts_b))
-    with np.load(fine_path) as fine, np.load(coarse_path) as coarse:
-        q_fine, q_coarse, t = fine["q"][::ratio], coarse["q"], coarse["t"]
+    # load_run: a v2 file keeps q and rebuilds t from its start and period
+    fine, coarse = load_run(fine_path), load_run(coarse_path)
+    q_fine, q_coarse, t = fine.q[::ratio], coarse.q, coarse.t
     n = min(len(q_fine), len(q_coarse))
     d = np.abs(q_fine[:n] - q_coarse[:n]).max(axis=1)
     over = np.flatnonzero(d > DQ_LIMIT)

@@ -2,30 +2,47 @@
 
 The runs are data (:func:`~fttpnn_pin.paper.plan.paper_plan`): the four controllers on
 the paper's scenario, the FTTP-NN sweeps over the preset boundary eta and the preset time T
-(Figures 10-11), and the control-period study (FTTP-NN and PID at half and double the period,
-and with twice the plant substeps). :func:`fttpnn_pin.study.execute.execute` runs them, in parallel
-with ``--jobs``, into ``runs/<name>/``; the files do not depend on the number of workers. A
-run that diverges is a result (reported as "diverged at t = ... s (reason)"), not a crash.
-Then come the convergence comparisons (:mod:`fttpnn_pin.paper.convergence`), the claims
-(:mod:`fttpnn_pin.paper.claims`), Figures 3-11 (:mod:`fttpnn_pin.viz.paper`), the HTML replay of the
-FTTP-NN run, and ``report.md`` / ``report.html``. This module is the glue and the command
-line; the plan's and the studies' public names are re-exported here.
+(Figures 10-11), the control-period study (FTTP-NN and PID at half and double the period,
+and with twice the plant substeps), and the cases beyond the paper. They go through the
+general runner (:func:`fttpnn_pin.study.campaign.run_runs`: the executors, the progress
+printer and the resume of ``fttpnn-pin study``), in parallel with ``--jobs``, into
+``runs/<name>/``; the files do not depend on the number of workers. A run that diverges is a
+result (reported as "diverged at t = ... s (reason)"), not a crash. Then, from the results
+(the summaries and the kept runs), come the convergence comparisons
+(:mod:`fttpnn_pin.paper.convergence`), the claims (:mod:`fttpnn_pin.paper.claims`), Figures
+3-15 (:mod:`fttpnn_pin.viz.paper`, drawn from decimated series: :func:`drawn`), the HTML
+replay of the FTTP-NN run, and ``report.md`` / ``report.html``.
+
+Resume. Everything is written into a hidden stage beside ``--out``
+(:func:`fttpnn_pin.study.campaign.resumable_stage`) that replaces ``--out`` whole when the
+reproduction succeeds and stays when it fails or is interrupted: an earlier ``--out`` is left
+as it was, and a rerun redoes only the runs that are not finished — those of the stage, and
+those of the earlier ``--out`` whose summary (scenario hash, spec, keys) and ``run.npz``
+validate, which are hard-linked, not rerun. A changed ``--duration`` changes every run's
+scenario hash: everything runs again.
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, TypeVar
+
+import numpy as np
 
 from ..control.registry import PAPER_CONTROLLERS
 from ..errors import FttpnnError
-from ..files import atomic_write_text, check_output_folder, copy_file, staged_folder
-from ..scenario.core import apply_overrides, load_scenario, paper_scenario
-from ..study.execute import execute
-from ..study.progress import RunProgress
+from ..files import KINDS, atomic_write_text, check_output_folder, copy_file
+from ..scenario.core import Scenario, apply_overrides, load_scenario, paper_scenario
+from ..sim.derive import ROW_ARRAYS, RunArrays
+from ..sim.results import Run
+from ..study.campaign import Executed, resumable_stage, run_runs
+from ..study.execute import RunFailedError, RunSpec
+from ..study.executors import make_executor
+from ..study.expand import scenario_hash
 from ..study.render import generated_block, splice_generated
 from .claims import evaluate_claims
 from .convergence import comparisons, sweep_note
@@ -34,70 +51,237 @@ from .plan import PAYLOAD, Plan, paper_plan
 from .robustness import robustness_table
 from .whole_arms import whole_arm_table
 
-__all__ = ["reproduce"]
+__all__ = ["DRAWN_BUCKETS", "PaperRun", "drawn", "drawn_together", "paper_runs", "reproduce"]
+
+DRAWN_BUCKETS = 4000
+"""Buckets a run is decimated into after its transient (:func:`drawn`): those of
+:func:`fttpnn_pin.viz.style.thin` (``MAX_POINTS``), which draws each bucket's min and max."""
+
+
+@dataclass(frozen=True)
+class PaperRun:
+    """One run of the plan as the runner takes it (:class:`~fttpnn_pin.study.campaign.PlannedRun`).
+
+    Attributes:
+        spec: the plan's entry.
+        scenario: its scenario (the base with the overrides and ``--duration``).
+        scenario_hash: :func:`~fttpnn_pin.study.expand.scenario_hash` of it.
+    """
+
+    spec: RunSpec
+    scenario: Scenario
+    scenario_hash: str
+
+    @property
+    def id(self) -> str:
+        """Its folder under ``runs/``: the spec's name."""
+        return self.spec.name
+
+    @property
+    def controller(self) -> str:
+        """The controller's registry name."""
+        return self.spec.controller
+
+
+def paper_runs(plan: Plan, duration: float | None = None) -> list[PaperRun]:
+    """The plan's runs with their scenarios, built (and validated) here, before any worker
+    starts; ``duration`` [s] sets every run's simulated time (None: the scenario's)."""
+    base = paper_scenario()
+    extra = [] if duration is None else [f"timing.duration={duration!r}"]
+    bases = {name: base if name == "paper" else load_scenario(name) for name in
+             {s.base for s in plan.runs}}  # fmt: skip
+    runs = []
+    for spec in plan.runs:
+        scenario = apply_overrides(bases[spec.base], [*spec.overrides, *extra])
+        runs.append(PaperRun(spec, scenario, scenario_hash(scenario)))
+    return runs
+
+
+def _spec(run: PaperRun) -> dict[str, Any]:
+    """The run's spec as its summary holds it (lists, not tuples): checked on resume."""
+    return {"run": {**asdict(run.spec), "overrides": list(run.spec.overrides)}}
+
+
+def _peak_rows(run: Run) -> np.ndarray:
+    """The rows :func:`drawn_together` keeps of one run (increasing)."""
+    dq = run["dq"]
+    n_rows = int(dq.shape[0])
+    size = n_rows // DRAWN_BUCKETS
+    T = float(run.meta["scenario"]["funnel"]["T"])
+    head = min(n_rows, int(np.floor(1.2 * T / float(run.meta["control_period"]))) + 2)
+    if size < 2 or head >= n_rows:
+        return np.arange(n_rows)
+    usable = (n_rows - head) // size * size
+    blocks = dq[head : head + usable].reshape(-1, size, dq.shape[1])
+    starts = head + np.arange(0, usable, size)
+    picks: list[np.ndarray] = [np.arange(head), starts, np.arange(head + usable, n_rows),
+                               np.array([n_rows - 1])]  # fmt: skip
+    picks += [starts + blocks.argmin(axis=1)[:, j] for j in range(dq.shape[1])]
+    picks += [starts + blocks.argmax(axis=1)[:, j] for j in range(dq.shape[1])]
+    return np.unique(np.concatenate(picks))
+
+
+K = TypeVar("K")
+
+
+def drawn_together(runs: Mapping[K, Run]) -> dict[K, Run]:
+    """The runs one figure draws, each cut to the rows a figure needs, the same rows for all
+    of them (a figure's panels select the first run's time window in every run).
+
+    Every row up to 1.2 T (the transient and the first-0.1-s windows draw every instant),
+    then per bucket of N / :data:`DRAWN_BUCKETS` rows (50 for 10 s at 20 kHz) its first row
+    and the rows of each joint velocity's min and max, and the last row, united over the
+    runs. The arrays a v2 file leaves out (x, the error, eps, ...) are rebuilt for these rows
+    only; the velocity peaks are the rows of the tip velocity's and the error's spikes, so
+    :func:`~fttpnn_pin.viz.style.thin`'s min/max envelope draws the picture it drew from
+    every row (a stride alone would skip the FTTP-NN velocity spikes, a few samples long).
+    Runs of different lengths keep their own rows.
+    """
+    grids = {(int(r["dq"].shape[0]), float(r.meta["control_period"])) for r in runs.values()}
+    if len(grids) != 1:
+        return {k: _at_rows(r, _peak_rows(r)) for k, r in runs.items()}
+    rows = np.unique(np.concatenate([_peak_rows(r) for r in runs.values()]))
+    return {k: _at_rows(r, rows) for k, r in runs.items()}
+
+
+def drawn(run: Run) -> Run:
+    """One run cut to the rows a figure needs (:func:`drawn_together`)."""
+    return drawn_together({0: run})[0]
+
+
+def _at_rows(run: Run, rows: np.ndarray) -> Run:
+    """``run`` at the control instants ``rows`` (increasing), as :meth:`Run.every
+    <fttpnn_pin.sim.results.Run.every>` cuts a run at a stride: a v2 run's left-out arrays are
+    rebuilt for those rows only."""
+    if rows.size == int(run["dq"].shape[0]):
+        return run
+    meta = {**run.meta, "drawn_rows": int(rows.size)}
+    arrays = run.arrays
+    if isinstance(arrays, RunArrays):
+        index = rows if arrays.index is None else arrays.index[rows]
+        stored = {k: v[rows] if k in ROW_ARRAYS else v for k, v in arrays.stored.items()}
+        return Run(RunArrays(stored, arrays.derived, arrays.meta, arrays.info, index), meta,
+                   run.wall_time)  # fmt: skip
+    cut = {k: v[rows] if k in ROW_ARRAYS else v for k, v in arrays.items()}
+    return Run(cut, meta, run.wall_time)
+
+
+class _Runs:
+    """The kept runs the figures read, loaded on first use and kept: ``runs.group(names)``
+    those runs cut to common rows (:func:`drawn_together`), ``runs.full(name)`` one at every
+    instant (the torques).
+
+    Args:
+        folder: the ``runs/`` folder.
+        names: the runs that may be read (kept, not diverged).
+    """
+
+    def __init__(self, folder: Path, names: set[str]) -> None:
+        self.folder, self.names = folder, names
+        self._full: dict[str, Run] = {}
+        self._groups: dict[tuple[str, ...], dict[str, Run]] = {}
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
+
+    def full(self, name: str) -> Run:
+        from ..sim.results import load_run
+
+        if name not in self._full:
+            self._full[name] = load_run(self.folder / name)
+        return self._full[name]
+
+    def group(self, names: Sequence[str]) -> dict[str, Run]:
+        key = tuple(names)
+        if key not in self._groups:
+            self._groups[key] = drawn_together({n: self.full(n) for n in key})
+        return self._groups[key]
+
+
+def _figure_runs(plan: Plan, summaries: dict[str, dict[str, Any]]) -> set[str]:
+    """The runs a figure draws that can be drawn (kept and not diverged)."""
+    swept = (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs)
+    needed = {*PAPER_CONTROLLERS, *(name for _, name in swept)}
+    needed |= {c.run for c in plan.robustness if c.group == "example arm" and "centre" in c.setting}
+    return {n for n in needed if n in summaries and not summaries[n]["diverged"]}
 
 
 def _figures(
-    plan: Plan, loaded: dict[str, Any], summaries: dict[str, dict[str, Any]]
+    plan: Plan, runs: _Runs, summaries: dict[str, dict[str, Any]]
 ) -> list[tuple[str, str, Callable[[], Any]]]:
-    """(file name, caption, maker) of every figure whose runs exist."""
+    """(file name, caption, maker) of every figure whose runs exist; a maker reads its runs
+    from ``runs`` when it is called (so that a worker drawing one figure loads only those)."""
     from ..viz import paper, studies
 
-    main = {c: loaded[c] for c in PAPER_CONTROLLERS if c in loaded}
-    eta = {v: loaded[n] for v, n in plan.eta_sweep if n in loaded}
-    T = {v: loaded[n] for v, n in plan.T_sweep if n in loaded}
-    payload = {c: loaded[n] for c, n in plan.payload_runs if n in loaded}
+    keys = [c for c in PAPER_CONTROLLERS if c in runs]
+    eta_runs = [(v, n) for v, n in plan.eta_sweep if n in runs]
+    T_runs = [(v, n) for v, n in plan.T_sweep if n in runs]
+    payload_runs = [(c, n) for c, n in plan.payload_runs if n in runs]
+
+    def main() -> dict[str, Run]:
+        return runs.group(keys)
+
+    def swept(members: list[tuple[Any, str]]) -> dict[Any, Run]:
+        cut = runs.group([n for _, n in members])
+        return {v: cut[n] for v, n in members}
+
     mass, when = PAYLOAD
     figures = [
-        ("fig03_path.png", "Figure 3: end-effector path", lambda: paper.plot_path(main)),
-        ("fig04_x1.png", "Figure 4: x1 trajectory and error", lambda: paper.plot_axis(main, 0)),
-        ("fig05_x2.png", "Figure 5: x2 trajectory and error", lambda: paper.plot_axis(main, 1)),
+        ("fig03_path.png", "Figure 3: end-effector path", lambda: paper.plot_path(main())),
+        ("fig04_x1.png", "Figure 4: x1 trajectory and error", lambda: paper.plot_axis(main(), 0)),
+        ("fig05_x2.png", "Figure 5: x2 trajectory and error", lambda: paper.plot_axis(main(), 1)),
         (
             "fig06_estimates.png",
             "Figure 6: network estimates of Hx, Cx, gx",
-            lambda: paper.plot_estimates(main["fttpnn"]),
+            lambda: paper.plot_estimates(main()["fttpnn"]),
         ),
-        ("fig07_velocity.png", "Figure 7: velocity tracking", lambda: paper.plot_velocity(main)),
-        ("fig08_torque.png", "Figure 8: joint torques", lambda: paper.plot_torque(main)),
+        ("fig07_velocity.png", "Figure 7: velocity tracking", lambda: paper.plot_velocity(main())),
+        (
+            "fig08_torque.png",
+            "Figure 8: joint torques",
+            lambda: paper.plot_torque({c: runs.full(c) for c in keys}),
+        ),
         (
             "fig09_errors.png",
             "Figure 9: errors against the preset bounds, transformed error",
-            lambda: studies.plot_errors(main),
+            lambda: studies.plot_errors(main()),
         ),
         (
             "fig10_eta.png",
             "Figure 10: FTTP-NN error for different preset boundaries eta",
             lambda: studies.plot_sweep(
-                eta, r"\eta", note=sweep_note(plan.eta_sweep, "eta", summaries)
+                swept(eta_runs), r"\eta", note=sweep_note(plan.eta_sweep, "eta", summaries)
             ),
         ),
         (
             "fig11_T.png",
             "Figure 11: FTTP-NN error for different preset times T",
-            lambda: studies.plot_sweep(T, "T", "s", sweep_note(plan.T_sweep, "T", summaries)),
+            lambda: studies.plot_sweep(
+                swept(T_runs), "T", "s", sweep_note(plan.T_sweep, "T", summaries)
+            ),
         ),
         (
             "fig12_payload.png",
             f"Beyond the paper: a {mass:g} kg payload lands on the tip at t = {when:g} s",
             lambda: paper.plot_axis(
-                payload,
+                swept(payload_runs),
                 1,
                 title=f"Beyond the paper: {mass:g} kg lands on the tip at t = {when:g} s "
                 "(no controller is told); $x_2$ and its error",
             ),
         ),
     ]
-    figures += _robustness_figures(plan, loaded, summaries)
-    if "fttpnn" not in main:
+    figures += _robustness_figures(plan, runs, summaries)
+    if "fttpnn" not in keys:
         return []
-    skip = {"fig10_eta.png"} if not eta else set()
-    skip |= {"fig11_T.png"} if not T else set()
-    skip |= {"fig12_payload.png"} if not payload else set()
+    skip = {"fig10_eta.png"} if not eta_runs else set()
+    skip |= {"fig11_T.png"} if not T_runs else set()
+    skip |= {"fig12_payload.png"} if not payload_runs else set()
     return [f for f in figures if f[0] not in skip]
 
 
 def _robustness_figures(
-    plan: Plan, loaded: dict[str, Any], summaries: dict[str, dict[str, Any]]
+    plan: Plan, runs: _Runs, summaries: dict[str, dict[str, Any]]
 ) -> list[tuple[str, str, Callable[[], Any]]]:
     """Figures 13-15 (beyond the paper): the real-arm cases."""
     from ..viz import robustness
@@ -105,10 +289,18 @@ def _robustness_figures(
     if not plan.robustness:
         return []
     funnel = paper_scenario().funnel
-    arms: dict[str, dict[str, Any]] = {}
+    arms: dict[str, dict[str, str]] = {}
     for case in plan.robustness:
-        if case.group == "example arm" and "centre" in case.setting and case.run in loaded:
-            arms.setdefault(case.setting, {})[case.controller] = loaded[case.run]
+        if case.group == "example arm" and "centre" in case.setting and case.run in runs:
+            arms.setdefault(case.setting, {})[case.controller] = case.run
+
+    def example_arms() -> dict[str, dict[str, Run]]:
+        out = {}
+        for case, members in arms.items():
+            cut = runs.group(list(members.values()))
+            out[case] = {c: cut[n] for c, n in members.items()}
+        return out
+
     return [
         (
             "fig13_saturation.png",
@@ -125,9 +317,29 @@ def _robustness_figures(
         (
             "fig15_arms.png",
             "Figure 15 (beyond the paper): example arms with their URDF's effort limits",
-            lambda: robustness.plot_example_arms(arms),
+            lambda: robustness.plot_example_arms(example_arms()),
         ),
     ]
+
+
+_WORKER_RUNS: dict[str, _Runs] = {}
+"""In a figure worker: the runs it has loaded, by ``runs/`` folder (one per reproduction),
+kept between the figures it draws."""
+
+
+def _draw(folder: str, summaries: dict[str, dict[str, Any]], filename: str, path: str) -> str:
+    """Draw the figure ``filename`` of the results in ``folder`` to ``path``: the work of one
+    figure task (in a worker process or in this one)."""
+    from ..viz.style import save
+
+    plan = paper_plan(paper_scenario())
+    runs = _WORKER_RUNS.get(folder)
+    if runs is None:
+        _WORKER_RUNS.clear()  # another reproduction's runs: not read again
+        runs = _WORKER_RUNS[folder] = _Runs(Path(folder), _figure_runs(plan, summaries))
+    make = next(m for name, _, m in _figures(plan, runs, summaries) if name == filename)
+    save(make(), path)
+    return filename
 
 
 def _replay(recorded: Any, path: Path) -> tuple[str | None, str, bool]:
@@ -141,24 +353,65 @@ def _replay(recorded: Any, path: Path) -> tuple[str | None, str, bool]:
     return path.name, f"{size / 1e6:.2g} MB; open it in a browser, it plays offline", False
 
 
+def _start_figure_worker(parent: int) -> None:
+    """A figure worker's initializer: die with the command, leave Ctrl-C to it (as the run
+    workers do: :func:`fttpnn_pin.study.executors.die_with_parent`)."""
+    import signal
+
+    from ..study.executors import die_with_parent
+
+    die_with_parent(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+FIGURE_ORDER = (
+    "fig06_estimates.png", "fig09_errors.png", "fig15_arms.png", "fig10_eta.png",
+    "fig11_T.png", "fig08_torque.png", "fig12_payload.png", "fig13_saturation.png",
+    "fig04_x1.png", "fig07_velocity.png", "fig05_x2.png", "fig14_faults.png", "fig03_path.png",
+)  # fmt: skip
+"""The order figures are handed to the workers in: the costliest first (measured), so that
+the last to finish are short."""
+
+
 def _write_figures(
     plan: Plan,
-    loaded: dict[str, Any],
+    runs_dir: Path,
     summaries: dict[str, dict[str, Any]],
     out: Path,
     copy_to: Path | None,
+    jobs: int,
 ) -> list[tuple[str, str]]:
-    """Write every figure into ``out`` (and a copy into ``copy_to``): (file name, caption)."""
-    from ..viz.style import save
+    """Write every figure into ``out`` (and a copy into ``copy_to``), on ``jobs`` processes
+    (1: this one): (file name, caption), in the report's order. The bytes of a figure do not
+    depend on the process that drew it."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
 
-    written = []
-    for filename, caption, make in _figures(plan, loaded, summaries):
-        save(make(), out / filename)
-        written.append((filename, caption))
-        if copy_to is not None:
-            copy_to.mkdir(parents=True, exist_ok=True)
-            copy_file(out / filename, copy_to / filename)
-    return written
+    runs = _Runs(runs_dir, _figure_runs(plan, summaries))  # nothing is loaded to list them
+    listed = [(name, caption) for name, caption, _ in _figures(plan, runs, summaries)]
+    rank = {name: k for k, name in enumerate(FIGURE_ORDER)}
+    order = sorted((name for name, _ in listed), key=lambda n: rank.get(n, len(rank)))
+    folder = str(runs_dir.resolve())
+    if jobs <= 1 or len(order) <= 1:
+        for name in order:
+            _draw(folder, summaries, name, str(out / name))
+        _WORKER_RUNS.clear()
+    else:
+        with ProcessPoolExecutor(
+            min(jobs, len(order)),
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_start_figure_worker,
+            initargs=(os.getpid(),),
+        ) as pool:
+            futures = [pool.submit(_draw, folder, summaries, n, str(out / n)) for n in order]
+            for future in futures:
+                future.result()
+    if copy_to is not None:
+        copy_to.mkdir(parents=True, exist_ok=True)
+        for name, _ in listed:
+            copy_file(out / name, copy_to / name)
+    return listed
 
 
 def reproduce(
@@ -172,9 +425,10 @@ def reproduce(
 ) -> int:
     """Run the whole reproduction into ``out``, which is replaced whole when it succeeds.
 
-    Everything is written under a staging name beside ``out`` and moved into place at the
-    end (:func:`fttpnn_pin.files.staged_folder`): a failed or interrupted reproduction leaves
-    an earlier ``out`` as it was.
+    Everything is written into a stage beside ``out`` that outlives a failure
+    (:func:`~fttpnn_pin.study.campaign.resumable_stage`): a failed or interrupted
+    reproduction leaves an earlier ``out`` as it was, and a rerun redoes only the runs not
+    finished there or in the earlier ``out`` (the module docstring).
 
     Args:
         out: output folder (checked with :func:`fttpnn_pin.files.check_output_folder`).
@@ -186,22 +440,33 @@ def reproduce(
 
     Returns:
         the exit code: 0, or 1 when the replay page could not be written.
+
+    Raises:
+        RunFailedError: a run the package refused (not a divergence), naming it; the runs
+            finished so far stay in the stage for a rerun.
     """
     started = time.perf_counter()
     stream = sys.stderr if stream is None else stream
-    base = paper_scenario()
-    plan = paper_plan(base)
-    extra = [] if duration is None else [f"timing.duration={duration!r}"]
-    # Built (and validated) here, before any worker starts.
-    bases = {name: base if name == "paper" else load_scenario(name) for name in
-             {s.base for s in plan.runs}}  # fmt: skip
-    scenarios = {s.name: apply_overrides(bases[s.base], [*s.overrides, *extra]) for s in plan.runs}
+    plan = paper_plan(paper_scenario())
+    runs = paper_runs(plan, duration)
     command = "fttpnn-pin reproduce" + ("" if duration is None else f" --duration {duration:g}")
-    target = check_output_folder(out, "--out")
-    with staged_folder(target, command) as stage:
-        outcome = _reproduce_into(
-            stage, target, plan, scenarios, jobs, command, figures_dir, docs, stream, started
-        )
+    target = check_output_folder(out, "--out", KINDS["reproduce"])
+    executor = make_executor(jobs, None)
+    try:
+        with resumable_stage(target, command, KINDS["reproduce"]) as stage:
+            executed = run_runs(
+                runs, stage / "runs", executor, title="reproduce", stream=stream,
+                keep=lambda run: run.spec.keep, attach=_spec, reduce=True, redo_failed=True,
+                earlier=target / "runs" if target.is_dir() else None,
+            )  # fmt: skip
+            for run in runs:
+                failed = executed.summaries[run.id].get("failed")
+                if failed:
+                    raise RunFailedError(f"run {run.id}: {failed}; a rerun redoes it")
+            outcome = _render(stage, target, plan, executed, jobs, command, figures_dir, docs,
+                              stream)  # fmt: skip
+    finally:
+        executor.close()
     print(
         f"reproduce: {len(plan.runs)} runs ({len(outcome['diverged'])} diverged), "
         f"{outcome['figures']} figures, "
@@ -212,41 +477,38 @@ def reproduce(
     return 1 if outcome["replay_failed"] else 0
 
 
-def _reproduce_into(
+def _render(
     out: Path,
     target: Path,
     plan: Plan,
-    scenarios: dict[str, Any],
+    executed: Executed,
     jobs: int,
     command: str,
     figures_dir: Path | None,
     docs: Path | None,
     stream: TextIO,
-    started: float,
 ) -> dict[str, Any]:
-    """The reproduction written into ``out`` (the staging folder of ``target``)."""
+    """The figures, the replay page and the report, from the results in ``out`` (the stage
+    of ``target``)."""
     from ..sim.results import load_run
     from . import report
 
+    started = time.perf_counter()
     runs_dir = out / "runs"
-    progress = RunProgress(len(plan.runs), stream)
-    summaries = execute(plan.runs, scenarios, runs_dir, jobs, progress)
-    run_wall = time.perf_counter() - started
-
+    summaries = {s.name: executed.summaries[s.name] for s in plan.runs}
     compared = comparisons(plan, summaries, runs_dir)
     claims = evaluate_claims(summaries, plan.eta_sweep, plan.T_sweep)
     continuous = evaluate_claims(
         plan.continuous_summaries(summaries), plan.eta_sweep_continuous, plan.T_sweep_continuous
     )
-    swept = (*plan.eta_sweep, *plan.T_sweep, *plan.payload_runs)
-    needed = {*PAPER_CONTROLLERS, *(name for _, name in swept)}
-    needed |= {c.run for c in plan.robustness if c.group == "example arm" and "centre" in c.setting}
-    loaded = {n: load_run(runs_dir / n) for n in sorted(needed) if not summaries[n]["diverged"]}
-    figures = _write_figures(plan, loaded, summaries, out, figures_dir)
-    print(f"figures: {len(figures)} written to {target}", file=stream, flush=True)
+    figures = _write_figures(plan, runs_dir, summaries, out, figures_dir, jobs)
+    drawing = time.perf_counter() - started
+    print(f"figures: {len(figures)} written to {target} in {drawing:.1f} s", file=stream,
+          flush=True)  # fmt: skip
     replay, note, failed = None, "not written: the FTTP-NN run diverged", False
-    if "fttpnn" in loaded:
-        replay, note, failed = _replay(loaded["fttpnn"], out / "replay_fttpnn.html")
+    if "fttpnn" in _figure_runs(plan, summaries):
+        replay_path = out / "replay_fttpnn.html"
+        replay, note, failed = _replay(drawn(load_run(runs_dir / "fttpnn")), replay_path)
     print(f"replay: {replay or ''} {note}", file=stream, flush=True)
 
     tables = [
@@ -257,11 +519,14 @@ def _reproduce_into(
         robustness_table(plan.robustness, summaries),
         whole_arm_table(plan.whole_arms, summaries),
     ]
+    walls = {n: w for n, w in executed.walls.items() if w is not None}
     info = {
         "command": command,
         "jobs": jobs,
-        "run_wall": run_wall,
-        "walls": progress.walls,
+        "run_wall": executed.wall,
+        "ran": len(executed.ran),
+        "runs": len(plan.runs),
+        "walls": walls,
         "replay": replay,
         "replay_note": note,
     }
@@ -271,6 +536,8 @@ def _reproduce_into(
     if docs is not None:
         block = generated_block(tables, command)
         atomic_write_text(docs, splice_generated(docs.read_text(), block))
+    print(f"report: {time.perf_counter() - started - drawing:.1f} s (replay page included)",
+          file=stream, flush=True)  # fmt: skip
     return {
         "diverged": [n for n, s in summaries.items() if s["diverged"]],
         "figures": len(figures),

@@ -1,4 +1,13 @@
-"""``fttpnn-pin study``: run a study file's runs, resumably, and write its table and report.
+"""The runner every plan of runs goes through, resumably, and ``fttpnn-pin study`` on it.
+
+:func:`run_runs` is the general runner: given runs (anything with an id, a controller, a
+scenario hash and a scenario: :class:`PlannedRun`) and a ``runs/`` folder, it keeps every run
+whose files there validate, takes finished runs from an earlier folder (hard links, no copy)
+when asked, runs the others on an executor with one progress printer, and writes each run's
+``wall.json`` as it finishes. A study (:func:`run_study`) and the paper's reproduction
+(:func:`fttpnn_pin.paper.reproduce`) both run through it; the latter writes into a
+:func:`resumable_stage`.
+
 
 Into ``DIR``: ``study.json`` (the expanded plan and the package version, first),
 ``runs/<id>/summary.json`` for every run (``run.npz`` too with ``keep_runs``), then
@@ -15,19 +24,34 @@ table and the report are written atomically at the end.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import os
+import shutil
 import sys
 import time
 import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Protocol, TextIO, TypeVar
 
 from .._version import __version__
 from ..errors import ConfigError
-from ..files import KINDS, atomic_write_text, check_output_folder, json_text, write_marker
-from ..scenario.core import scenario_to_dict
+from ..files import (
+    KINDS,
+    MARKER,
+    STAGE_SUFFIX,
+    TEMP_SUFFIX,
+    atomic_write_text,
+    check_output_folder,
+    json_text,
+    remove_stale_temporaries,
+    write_marker,
+)
+from ..scenario.core import Scenario, scenario_to_dict
 from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
 from .executors import DaskExecutor, InProcess, LocalPool, Task
@@ -40,9 +64,15 @@ from .study_table import results_csv
 __all__ = [
     "LARGE_RUNS",
     "LARGE_WALL",
+    "RESUME_SUFFIX",
+    "Executed",
+    "PlannedRun",
     "StudyOutcome",
     "announce",
     "finished_summary",
+    "resumable_stage",
+    "run_file_problem",
+    "run_runs",
     "run_study",
     "summary_problem",
     "summary_tables",
@@ -102,18 +132,49 @@ def _conforms(value: Any, hint: Any) -> bool:
     return isinstance(value, hint)
 
 
-def summary_problem(summary: Any, run: StudyRun) -> str | None:
+class PlannedRun(Protocol):
+    """What the runner needs of a run (a study's :class:`~fttpnn_pin.study.expand.StudyRun`
+    has it, and so does a run of the paper's plan)."""
+
+    @property
+    def id(self) -> str:
+        """Its folder's name under ``runs/``."""
+        ...
+
+    @property
+    def controller(self) -> str:
+        """The controller's registry name."""
+        ...
+
+    @property
+    def scenario_hash(self) -> str:
+        """:func:`~fttpnn_pin.study.expand.scenario_hash` of its scenario."""
+        ...
+
+    @property
+    def scenario(self) -> Scenario:
+        """Its scenario (built only for a run that runs)."""
+        ...
+
+
+R = TypeVar("R", bound=PlannedRun)
+
+
+def summary_problem(
+    summary: Any, run: PlannedRun, expect: Mapping[str, Any] | None = None
+) -> str | None:
     """Why ``summary`` is not ``run``'s finished summary, or None when it is.
 
-    It must be a JSON object with ``run``'s id, scenario hash and controller, and every key
-    its status requires, of its type: for an ``ok`` run every key of
-    :class:`~fttpnn_pin.sim.metrics.RunSummary` (a summary written before a key was added
-    lacks it and is redone: docs/studies.md).
+    It must be a JSON object with ``run``'s id, scenario hash and controller (and the
+    entries of ``expect``, e.g. the paper run's spec), and every key its status requires, of
+    its type: for an ``ok`` run every key of :class:`~fttpnn_pin.sim.metrics.RunSummary` (a
+    summary written before a key was added lacks it and is redone: docs/studies.md).
     """
     if not isinstance(summary, dict):
         return "not a JSON object"
-    for key, want in (("id", run.id), ("scenario_hash", run.scenario_hash),
-                      ("controller", run.controller)):  # fmt: skip
+    wanted = {"id": run.id, "scenario_hash": run.scenario_hash, "controller": run.controller,
+              **(expect or {})}  # fmt: skip
+    for key, want in wanted.items():
         if summary.get(key) != want:
             return f"{key} is {summary.get(key)!r}, not {want!r}"
     status = row_status(summary)
@@ -128,7 +189,9 @@ def summary_problem(summary: Any, run: StudyRun) -> str | None:
     return None
 
 
-def finished_summary(folder: Path, run: StudyRun) -> tuple[dict[str, Any] | None, str | None]:
+def finished_summary(
+    folder: Path, run: PlannedRun, expect: Mapping[str, Any] | None = None
+) -> tuple[dict[str, Any] | None, str | None]:
     """(``run``'s finished summary in ``folder`` or None, why the file there is not it).
 
     No file: (None, None), a run still to do. A file that does not validate
@@ -142,8 +205,25 @@ def finished_summary(folder: Path, run: StudyRun) -> tuple[dict[str, Any] | None
         summary = json.loads(path.read_text())
     except (OSError, ValueError) as exc:  # a folder, unreadable, not JSON
         return None, f"unreadable ({type(exc).__name__})"
-    problem = summary_problem(summary, run)
+    problem = summary_problem(summary, run, expect)
     return (None, problem) if problem else (summary, None)
+
+
+def run_file_problem(path: Path) -> str | None:
+    """Why ``path`` is not a kept run's ``run.npz``, or None when it may be one: it must be a
+    regular file whose zip directory reads (a truncated or overwritten file does not); its
+    arrays are read only when drawn (:func:`fttpnn_pin.sim.results.load_run` checks them)."""
+    import zipfile
+
+    if path.is_symlink() or not path.is_file():
+        return "no run.npz"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if not archive.namelist():
+                return "run.npz holds no array"
+    except (OSError, zipfile.BadZipFile) as exc:
+        return f"run.npz unreadable ({type(exc).__name__})"
+    return None
 
 
 def announce(runs: Sequence[StudyRun], workers: int, name: str, yes: bool) -> str:
@@ -249,6 +329,250 @@ def summary_tables(runs: Sequence[StudyRun], summaries: dict[str, dict[str, Any]
     return Table("Funnel held, per grid point and controller", headers, tuple(rows), note)
 
 
+@dataclass
+class Executed:
+    """What :func:`run_runs` did.
+
+    Attributes:
+        summaries: run id -> its summary, for every run (those finished earlier too).
+        walls: run id -> wall time [s] (from its ``wall.json`` for one finished earlier; None
+            where unknown).
+        ran: the ids of the runs this call ran, in the plan's order.
+        taken: how many finished runs came from the earlier folder.
+        redone: how many were run again because their files did not validate.
+        wall: this call's wall time [s].
+    """
+
+    summaries: dict[str, dict[str, Any]]
+    walls: dict[str, float | None]
+    ran: list[str]
+    taken: int = 0
+    redone: int = 0
+    wall: float = 0.0
+    reasons: dict[str, str] = field(default_factory=dict)
+
+
+def _nothing(run: Any) -> dict[str, Any]:
+    return {}
+
+
+def run_runs(
+    runs: Sequence[R],
+    runs_dir: Path,
+    executor: InProcess | LocalPool | DaskExecutor,
+    *,
+    title: str,
+    stream: TextIO,
+    keep: Callable[[R], bool] = lambda run: False,
+    label: Callable[[R], str] = lambda run: run.id,
+    attach: Callable[[R], dict[str, Any]] = _nothing,
+    reduce: bool = False,
+    redo_failed: bool = False,
+    earlier: Path | None = None,
+) -> Executed:
+    """Run every unfinished run of ``runs`` into ``runs_dir/<id>/``: the one runner.
+
+    A run is finished when its ``summary.json`` validates (:func:`summary_problem`, with the
+    entries ``attach`` adds) and, if ``keep``, its ``run.npz`` is there
+    (:func:`run_file_problem`); one that is not is cleared and run again. With ``earlier``
+    (the ``runs/`` folder of a previous result), a run finished there and not here is taken
+    from it by hard links (a copy where links cannot be made), not rerun.
+
+    Args:
+        runs: the plan, in its order (the progress and the returned ids follow it).
+        runs_dir: where each run's folder goes (absolute: a Dask worker may run elsewhere).
+        executor: where the runs execute.
+        title: the head of the announcement line (``study NAME``, ``reproduce``).
+        stream: progress.
+        keep: whether a run keeps its ``run.npz``.
+        label: a run's name in its progress line.
+        attach: more summary entries of a run (checked again when it resumes).
+        reduce: add :func:`~fttpnn_pin.study.measure.reduce_run`'s ``extra`` to the summaries.
+        redo_failed: run again a run whose summary says it failed (a study keeps it: it is a
+            result; the paper's reproduction needs every run).
+        earlier: a previous result's ``runs/`` folder to take finished runs from.
+
+    Returns:
+        the summaries and wall times of every run, and what was run, taken and redone.
+    """
+    started = time.perf_counter()
+    runs_dir = runs_dir.resolve()
+    out = Executed({}, {}, [])
+
+    def finished(folder: Path, run: R) -> tuple[dict[str, Any] | None, str | None]:
+        found, problem = finished_summary(folder, run, attach(run))
+        if found is not None and redo_failed and found.get("failed"):
+            return None, f"failed: {found['failed']}"
+        if found is not None and keep(run) and row_status(found) == "ok":
+            problem = run_file_problem(folder / "run.npz")
+            found = None if problem else found
+        return found, problem
+
+    for run in runs:
+        folder = runs_dir / run.id
+        found, problem = finished(folder, run)
+        if found is None and earlier is not None and (earlier / run.id).is_dir():
+            there, _ = finished(earlier / run.id, run)
+            if there is not None:
+                _take(earlier / run.id, folder)
+                found, problem = there, None
+                out.taken += 1
+        if problem is not None:  # damaged, foreign or failed: cleared, so the run writes afresh
+            out.redone += 1
+            out.reasons[run.id] = problem
+            _clear(folder / "summary.json")
+        elif found is not None:
+            out.summaries[run.id] = found
+    todo = [r for r in runs if r.id not in out.summaries]
+    print(
+        f"{title}: {len(runs)} runs, {len(runs) - len(todo)} finished earlier, "
+        f"{len(todo)} to run on {executor.description}"
+        + (f"; {out.redone} redone ({_why(out.reasons)})" if out.redone else ""),
+        file=stream, flush=True,
+    )  # fmt: skip
+    by_id = {r.id: r for r in runs}
+    progress = RunProgress(len(runs), stream, done=len(runs) - len(todo))
+
+    def done(record: dict[str, Any]) -> None:
+        run = by_id[record["id"]]
+        out.summaries[run.id] = record["summary"]
+        wall = out.walls[run.id] = record["wall_time"]
+        if wall is not None:
+            atomic_write_text(runs_dir / run.id / "wall.json", json_text({"wall_time": wall}))
+        progress(label(run), record["summary"], wall)
+
+    tasks = [
+        Task(r.id, r.controller, scenario_to_dict(r.scenario), str(runs_dir / r.id), keep(r),
+             reduce, attach={"scenario_hash": r.scenario_hash, **attach(r)})
+        for r in todo
+    ]  # fmt: skip
+    try:
+        executor.run(tasks, done)
+    finally:
+        progress.close()
+    for run in runs:  # the wall times of runs finished earlier: from their own files
+        out.walls.setdefault(run.id, _wall_of(runs_dir / run.id))
+    out.ran = [r.id for r in todo]
+    out.wall = time.perf_counter() - started
+    return out
+
+
+def _why(reasons: Mapping[str, str]) -> str:
+    """What the redone runs were, in the resume line's words."""
+    kinds = (
+        ["damaged or foreign summary"]
+        if any(not r.startswith(("failed", "no run.npz", "run.npz")) for r in reasons.values())
+        else []
+    )
+    kinds += ["failed"] if any(r.startswith("failed") for r in reasons.values()) else []
+    kinds += (
+        ["run.npz missing or damaged"]
+        if any(r.startswith(("no run.npz", "run.npz")) for r in reasons.values())
+        else []
+    )
+    return "; ".join(kinds)
+
+
+def _take(source: Path, target: Path) -> None:
+    """Put a finished run's files from ``source`` into ``target`` (hard links: instant and no
+    space, the files are never written in place; a copy across file systems)."""
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("run.npz", "wall.json", "summary.json"):  # the summary last: it finishes it
+        path = source / name
+        if not path.is_file() or path.is_symlink():
+            continue
+        temporary = target / f".{name}{TEMP_SUFFIX}"
+        temporary.unlink(missing_ok=True)
+        try:
+            os.link(path, temporary)
+        except OSError:
+            shutil.copyfile(path, temporary)
+        os.replace(temporary, target / name)
+
+
+RESUME_SUFFIX = ".fttpnn-resume"
+"""Suffix of the hidden folder beside a results folder that :func:`resumable_stage` writes."""
+
+
+def _short(name: str) -> str:
+    # as fttpnn_pin.files shortens its hidden names: room left under NAME_MAX for the suffix
+    if len(name) <= 64:
+        return name
+    return f"{name[:48]}-{hashlib.sha256(name.encode('utf-8', 'surrogateescape')).hexdigest()[:8]}"
+
+
+@contextlib.contextmanager
+def resumable_stage(target: Path, command: str, kind: str) -> Iterator[Path]:
+    """Write a results folder under a hidden name beside ``target`` that outlives a failure,
+    then move it into place whole.
+
+    The stage is ``.<name>.fttpnn-resume`` beside ``target``: created (with a marker of
+    ``kind`` and no manifest) or, when an earlier attempt failed or was interrupted, taken up
+    again — it must be the package's, of ``kind``, holding only the kind's files
+    (:func:`~fttpnn_pin.files.check_output_folder`), and not being written by another
+    command (a lock on the folder). On success the stage gets its marker with the manifest
+    and replaces ``target`` whole; on any exception ``target`` is untouched and the stage
+    stays, so that a rerun resumes from it. So a failed or interrupted command leaves an
+    earlier ``target`` as it was, and a rerun redoes only what is missing.
+
+    Raises:
+        ConfigError: the stage is not the package's or of another kind, or another command
+            writes it now.
+    """
+    final = target.resolve()
+    stage = final.parent / f".{_short(final.name)}{RESUME_SUFFIX}"
+    check_output_folder(target, "--out", kind)
+    if stage.exists() or stage.is_symlink():
+        check_output_folder(stage, "--out", kind)  # ours, of this kind, only its files
+    final.parent.mkdir(parents=True, exist_ok=True)
+    stage.mkdir(exist_ok=True)
+    with _locked(stage, target):
+        remove_stale_temporaries(stage)  # what a killed save left (a rerun's own files stay)
+        write_marker(stage, command, kind)  # by the kind's rule until it is finished
+        yield stage
+        files = sorted(
+            path.relative_to(stage).as_posix()
+            for path in stage.rglob("*")
+            if path.is_file() and path.name != MARKER
+        )
+        write_marker(stage, command, kind, files)
+        if final.is_dir():
+            check_output_folder(target, "--out", kind)  # something may have been put there
+            old = final.with_name(f".{_short(final.name)}.{os.getpid()}.old{STAGE_SUFFIX}")
+            os.replace(final, old)
+            try:
+                os.replace(stage, final)
+            except BaseException:
+                os.replace(old, final)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(stage, final)
+
+
+@contextlib.contextmanager
+def _locked(stage: Path, target: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the stage folder (released when this process ends, however):
+    two commands must not write one stage at once."""
+    try:
+        import fcntl
+    except ImportError:  # no POSIX locks (Windows): one command at a time is the user's care
+        yield
+        return
+    fd = os.open(stage, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise ConfigError(
+                f"--out {target}: another fttpnn-pin command is writing it now (its stage "
+                f"{stage.name} is locked); wait for it to end, or choose another folder"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
+
+
 def run_study(
     spec: StudySpec,
     out: Path,
@@ -277,50 +601,13 @@ def run_study(
     target.mkdir(parents=True, exist_ok=True)
     write_marker(target, "fttpnn-pin study", KINDS["study"])  # no manifest: the study rule
     atomic_write_text(target / "study.json", json_text(_plan(spec, runs)))
-    runs_dir = target.resolve() / "runs"  # absolute: a Dask worker may run elsewhere
-    summaries: dict[str, dict[str, Any]] = {}
-    walls: dict[str, float | None] = {}
-    redone = 0
-    for run in runs:
-        found, problem = finished_summary(runs_dir / run.id, run)
-        if problem is not None:  # damaged or foreign: cleared, so the run writes afresh
-            redone += 1
-            _clear(runs_dir / run.id / "summary.json")
-        elif found is not None and (not keep_runs or (runs_dir / run.id / "run.npz").is_file()):
-            summaries[run.id] = found
-    todo = [r for r in runs if r.id not in summaries]
-    print(
-        f"study {spec.name}: {len(runs)} runs, {len(runs) - len(todo)} finished earlier, "
-        f"{len(todo)} to run on {executor.description}"
-        + (f"; {redone} redone (damaged or foreign summary)" if redone else ""),
-        file=stream, flush=True,
+    executed = run_runs(
+        runs, target / "runs", executor, title=f"study {spec.name}", stream=stream,
+        keep=lambda run: keep_runs, label=lambda run: f"{run.id} {run.controller} "
+        f"{_describe(run)}".rstrip(),
     )  # fmt: skip
-    by_id = {r.id: r for r in runs}
-    progress = RunProgress(len(runs), stream, done=len(runs) - len(todo))
-
-    def done(record: dict[str, Any]) -> None:
-        run = by_id[record["id"]]
-        summaries[run.id] = record["summary"]
-        walls[run.id] = record["wall_time"]
-        label = f"{run.id} {run.controller} {_describe(run)}"
-        progress(label.rstrip(), record["summary"], record["wall_time"])
-
-    tasks = [
-        Task(r.id, r.controller, scenario_to_dict(r.scenario), str(runs_dir / r.id), keep_runs,
-             attach={"scenario_hash": r.scenario_hash})
-        for r in todo
-    ]  # fmt: skip
-    try:
-        executor.run(tasks, done)
-    finally:
-        progress.close()
-    ran_wall = time.perf_counter() - started
-    for run in runs:  # the wall times of runs finished earlier: from their own files
-        walls.setdefault(run.id, _wall_of(runs_dir / run.id))
-    for run in todo:
-        if walls.get(run.id) is not None:
-            atomic_write_text(runs_dir / run.id / "wall.json",
-                              json_text({"wall_time": walls[run.id]}))  # fmt: skip
+    summaries, walls, todo, ran_wall = (executed.summaries, executed.walls, executed.ran,
+                                        time.perf_counter() - started)  # fmt: skip
     atomic_write_text(target / "results.csv", results_csv(runs, summaries, walls))
     figures = _figures(spec, runs, summaries, target)
     table = summary_tables(runs, summaries)
