@@ -417,3 +417,35 @@ def test_progress_in_a_log_says_each_fate() -> None:
     progress("a", {"duration": 10.0, "diverged": None, "failed": None}, 1.25)
     progress("b", {"diverged": None, "failed": "refused: x"}, None)
     assert stream.getvalue() == ("[2/3] a: 10 s simulated in 1.2 s\n[3/3] b: failed: refused: x\n")
+
+
+def test_a_figure_s_runs_keep_the_transient_and_every_velocity_peak(tmp_path: Path) -> None:
+    """The rows a figure is drawn from (paper.reproduction.drawn_together): every row up to
+    1.2 T, the last, each bucket's joint-velocity extremes, the same rows for every run; the
+    arrays a v2 file rebuilds are the full run's at those rows, to the bit."""
+    from fttpnn_pin.paper.reproduction import DRAWN_BUCKETS, drawn_together
+    from fttpnn_pin.sim import simulate
+    from fttpnn_pin.sim.results import load_run
+
+    base = paper_scenario()
+    runs = {}
+    for name in ("fttpnn", "pid"):
+        scenario = apply_overrides(base, ["timing.duration=3.0"])
+        simulate(scenario, name).save(tmp_path / name)
+        runs[name] = load_run(tmp_path / name)
+    cut = drawn_together(runs)
+    rows = np.flatnonzero(np.isin(runs["fttpnn"].t, cut["fttpnn"].t))
+    n = runs["fttpnn"].t.size
+    assert np.array_equal(cut["pid"].t, cut["fttpnn"].t) and rows.size < n / 2
+    head = int(np.floor(1.2 * base.funnel.T / base.timing.control_period)) + 2
+    assert set(range(head)) <= set(rows) and rows[-1] == n - 1
+    size = n // DRAWN_BUCKETS
+    for run in runs.values():
+        dq = run.dq[head : head + (n - head) // size * size].reshape(-1, size, run.dq.shape[1])
+        starts = head + size * np.arange(dq.shape[0])
+        for j in range(dq.shape[2]):
+            assert set(starts + dq[:, :, j].argmax(axis=1)) <= set(rows)
+            assert set(starts + dq[:, :, j].argmin(axis=1)) <= set(rows)
+    for name, run in runs.items():
+        for key in ("x", "dx", "e", "eps", "bound_hi", "tau"):
+            assert np.array_equal(cut[name][key], run[key][rows], equal_nan=True), (name, key)

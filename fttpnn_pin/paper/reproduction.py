@@ -380,10 +380,12 @@ def _write_figures(
     out: Path,
     copy_to: Path | None,
     jobs: int,
+    meanwhile: Callable[[], Any] = lambda: None,
 ) -> list[tuple[str, str]]:
     """Write every figure into ``out`` (and a copy into ``copy_to``), on ``jobs`` processes
-    (1: this one): (file name, caption), in the report's order. The bytes of a figure do not
-    depend on the process that drew it."""
+    (1: this one), calling ``meanwhile`` in this process while the workers draw: (file name,
+    caption), in the report's order. The bytes of a figure do not depend on the process that
+    drew it."""
     import multiprocessing
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -397,6 +399,7 @@ def _write_figures(
         for name in order:
             _draw(folder, summaries, name, str(out / name))
         _WORKER_RUNS.clear()
+        meanwhile()
     else:
         with ProcessPoolExecutor(
             min(jobs, len(order)),
@@ -405,6 +408,7 @@ def _write_figures(
             initargs=(os.getpid(),),
         ) as pool:
             futures = [pool.submit(_draw, folder, summaries, n, str(out / n)) for n in order]
+            meanwhile()
             for future in futures:
                 future.result()
     if copy_to is not None:
@@ -501,14 +505,19 @@ def _render(
     continuous = evaluate_claims(
         plan.continuous_summaries(summaries), plan.eta_sweep_continuous, plan.T_sweep_continuous
     )
-    figures = _write_figures(plan, runs_dir, summaries, out, figures_dir, jobs)
+    written: list[tuple[str | None, str, bool]] = [(None, "not written: the FTTP-NN run diverged",
+                                                  False)]  # fmt: skip
+
+    def replay_page() -> None:  # written while the workers draw the figures
+        if "fttpnn" in _figure_runs(plan, summaries):
+            path = out / "replay_fttpnn.html"
+            written[0] = _replay(drawn(load_run(runs_dir / "fttpnn")), path)
+
+    figures = _write_figures(plan, runs_dir, summaries, out, figures_dir, jobs, replay_page)
     drawing = time.perf_counter() - started
-    print(f"figures: {len(figures)} written to {target} in {drawing:.1f} s", file=stream,
-          flush=True)  # fmt: skip
-    replay, note, failed = None, "not written: the FTTP-NN run diverged", False
-    if "fttpnn" in _figure_runs(plan, summaries):
-        replay_path = out / "replay_fttpnn.html"
-        replay, note, failed = _replay(drawn(load_run(runs_dir / "fttpnn")), replay_path)
+    replay, note, failed = written[0]
+    print(f"figures: {len(figures)} written to {target}, and the replay page, in "
+          f"{drawing:.1f} s", file=stream, flush=True)  # fmt: skip
     print(f"replay: {replay or ''} {note}", file=stream, flush=True)
 
     tables = [
@@ -536,8 +545,7 @@ def _render(
     if docs is not None:
         block = generated_block(tables, command)
         atomic_write_text(docs, splice_generated(docs.read_text(), block))
-    print(f"report: {time.perf_counter() - started - drawing:.1f} s (replay page included)",
-          file=stream, flush=True)  # fmt: skip
+    print(f"report: {time.perf_counter() - started - drawing:.1f} s", file=stream, flush=True)
     return {
         "diverged": [n for n, s in summaries.items() if s["diverged"]],
         "figures": len(figures),
