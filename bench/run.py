@@ -261,9 +261,10 @@ def study_speedup(tmp: Path, duration: float, repeat: int = 1) -> None:
     where = {"1 process": ["--jobs", "1"], "2 processes": ["--jobs", "2"],
              "Dask local:2": ["--dask", "local:2"]}  # fmt: skip
     walls: dict[str, tuple[float, float]] = {}
+    busy: dict[str, float] = {}
     for round_ in range(max(1, repeat)):
         for label, options in where.items():
-            out = tmp / f"study_{round_}_{len(walls)}"
+            out = tmp / f"study_{round_}_{label.replace(' ', '_').replace(':', '')}"
             started = time.perf_counter()
             done = subprocess.run(
                 [sys.executable, "-m", "fttpnn_pin", "study", str(path), "--out", str(out),
@@ -275,14 +276,32 @@ def study_speedup(tmp: Path, duration: float, repeat: int = 1) -> None:
             if ran is None:
                 raise SystemExit(f"the study printed no run time: {done.stderr[-500:]!r}")
             best = walls.get(label, (np.inf, np.inf))
+            if float(ran.group(2)) < best[1]:
+                busy[label] = _busy(out, int(options[-1].rpartition(":")[2]), float(ran.group(2)))
             walls[label] = (min(best[0], whole), min(best[1], float(ran.group(2))))
     one, one_runs = walls["1 process"]
     print(f"== study of 20 runs of {duration:g} s (wall time of the whole command; of its runs; "
           f"best of {max(1, repeat)})")  # fmt: skip
     for label, (whole, runs) in walls.items():
         print(f"{label:>14}: {whole:6.1f} s  speed-up {one / whole:4.2f}x;  runs {runs:6.1f} s  "
-              f"speed-up {one_runs / runs:4.2f}x;  the rest {whole - runs:4.1f} s")  # fmt: skip
+              f"speed-up {one_runs / runs:4.2f}x;  the rest {whole - runs:4.1f} s;  workers "
+              f"busy {100 * busy[label]:3.0f} %")  # fmt: skip
+    print(
+        "(workers busy: the runs' own wall times over workers x the run phase; the rest of "
+        "the run phase is starting, sending, waiting; on a shared machine the runs' own "
+        "times grow with the load, so a low speed-up with busy workers is the machine's)"
+    )
     run_overhead(tmp, path, max(1, repeat))
+
+
+def _busy(out: Path, workers: int, run_phase: float) -> float:
+    """The share of the run phase the workers spent in runs: the sum of results.csv's
+    wall_time (each run's own, in its worker) over workers x the run phase [-]."""
+    import csv
+
+    with open(out / "results.csv", newline="") as fh:
+        total = sum(float(row["wall_time"]) for row in csv.DictReader(fh) if row["wall_time"])
+    return total / (workers * run_phase)
 
 
 def run_overhead(tmp: Path, study: Path, repeat: int) -> None:

@@ -59,8 +59,9 @@ __all__ = [
 
 _MEMORY_SHARE = 0.8
 """A run may use at most this share of the memory available when it starts [-]."""
-REFERENCES = 2
-"""References a process keeps (a 10 s run's: 200,001 rows, 14 MB for a planar arm)."""
+REFERENCES = 1
+"""References a process keeps: the last (a 10 s run's 200,001 rows: 14 MB for a planar arm,
+37 MB for a pose task, on top of the run's own copy); a study's runs mostly share one."""
 PATH_CHECKS = 64
 """Passed path checks a process keeps (a few hundred bytes each)."""
 
