@@ -3,8 +3,9 @@
 The layers, each a subpackage that imports only from the ones before it:
 :mod:`~fttpnn_pin.model` (the arm), :mod:`~fttpnn_pin.control` (funnel, networks,
 controllers), :mod:`~fttpnn_pin.scenario`, :mod:`~fttpnn_pin.sim` (the loop and its
-results), :mod:`~fttpnn_pin.validate`, :mod:`~fttpnn_pin.viz`, :mod:`~fttpnn_pin.study` and
-:mod:`~fttpnn_pin.cli`. The names most scripts need are re-exported here.
+results), :mod:`~fttpnn_pin.validate`, :mod:`~fttpnn_pin.viz`, :mod:`~fttpnn_pin.study` (the
+runner), :mod:`~fttpnn_pin.paper` (the paper's reproduction) and :mod:`~fttpnn_pin.cli`. The
+names most scripts need are re-exported here.
 """
 
 from __future__ import annotations
