@@ -322,3 +322,20 @@ def test_the_documented_re_integration_lands_on_the_next_row(tmp_path: Path, eng
     q1, dq1 = scope["q1"], scope["dq1"]
     assert np.allclose(q1, run.q[124], rtol=0, atol=1e-12)
     assert np.allclose(dq1, run.dq[124], rtol=0, atol=1e-9)
+
+
+def test_at_rows_keeps_the_rows_asked_and_rebuilds_only_those(tmp_path: Path) -> None:
+    run = _fresh("paper", "fttpnn", "python", "timing.duration=0.02")
+    run.save(tmp_path)
+    rows = np.array([0, 1, 2, 7, 40, 399, 400])
+    cut = load_run(tmp_path).at_rows(rows)
+    assert cut.arrays.index.tolist() == rows.tolist() and cut.meta["drawn_rows"] == rows.size
+    for key in run.arrays:
+        want = run[key][rows] if run[key].shape[:1] == run.t.shape else run[key]
+        assert same_bits(cut[key], want), key
+    assert same_bits(run.at_rows(rows).e, run.e[rows])  # an in-memory run alike
+    with pytest.raises(RunFileError, match=r"7 of its instants \(Run.at_rows\)"):
+        cut.save(tmp_path / "cut")
+    for bad in (np.array([3, 2]), np.array([0, 401]), np.array([0.0, 1.0])):
+        with pytest.raises(ValueError, match="increasing row indices"):
+            run.at_rows(bad)

@@ -37,7 +37,6 @@ from ..control.registry import PAPER_CONTROLLERS
 from ..errors import FttpnnError
 from ..files import KINDS, atomic_write_text, check_output_folder, copy_file
 from ..scenario.core import Scenario, apply_overrides, load_scenario, paper_scenario
-from ..sim.derive import ROW_ARRAYS, RunArrays
 from ..sim.results import Run
 from ..study.campaign import Executed, resumable_stage, run_runs
 from ..study.execute import RunFailedError, RunSpec
@@ -139,31 +138,14 @@ def drawn_together(runs: Mapping[K, Run]) -> dict[K, Run]:
     """
     grids = {(int(r["dq"].shape[0]), float(r.meta["control_period"])) for r in runs.values()}
     if len(grids) != 1:
-        return {k: _at_rows(r, _peak_rows(r)) for k, r in runs.items()}
+        return {k: r.at_rows(_peak_rows(r)) for k, r in runs.items()}
     rows = np.unique(np.concatenate([_peak_rows(r) for r in runs.values()]))
-    return {k: _at_rows(r, rows) for k, r in runs.items()}
+    return {k: r.at_rows(rows) for k, r in runs.items()}
 
 
 def drawn(run: Run) -> Run:
     """One run cut to the rows a figure needs (:func:`drawn_together`)."""
     return drawn_together({0: run})[0]
-
-
-def _at_rows(run: Run, rows: np.ndarray) -> Run:
-    """``run`` at the control instants ``rows`` (increasing), as :meth:`Run.every
-    <fttpnn_pin.sim.results.Run.every>` cuts a run at a stride: a v2 run's left-out arrays are
-    rebuilt for those rows only."""
-    if rows.size == int(run["dq"].shape[0]):
-        return run
-    meta = {**run.meta, "drawn_rows": int(rows.size)}
-    arrays = run.arrays
-    if isinstance(arrays, RunArrays):
-        index = rows if arrays.index is None else arrays.index[rows]
-        stored = {k: v[rows] if k in ROW_ARRAYS else v for k, v in arrays.stored.items()}
-        return Run(RunArrays(stored, arrays.derived, arrays.meta, arrays.info, index), meta,
-                   run.wall_time)  # fmt: skip
-    cut = {k: v[rows] if k in ROW_ARRAYS else v for k, v in arrays.items()}
-    return Run(cut, meta, run.wall_time)
 
 
 class _Runs:

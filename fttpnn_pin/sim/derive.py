@@ -191,16 +191,17 @@ class RunArrays(Mapping[str, np.ndarray]):
                 out[name] = ArrayHeader(shape, np.dtype(float))
         return out
 
-    def every(self, k: int) -> RunArrays:
-        """The same arrays at every k-th row (those rebuilt so far are cut, not recomputed)."""
+    def at(self, rows: slice | np.ndarray) -> RunArrays:
+        """The same arrays at the rows ``rows`` (a slice, or increasing row indices); those
+        rebuilt so far are cut, not recomputed."""
         full = np.arange(int(self.info["rows"])) if self.index is None else self.index
-        cut = {name: _cut(name, value, k) for name, value in self.stored.items()}
-        out = RunArrays(cut, self.derived, self.meta, self.info, full[::k])
-        out._cache = {name: value[::k] for name, value in self._cache.items()}
+        cut = {name: _cut(name, value, rows) for name, value in self.stored.items()}
+        out = RunArrays(cut, self.derived, self.meta, self.info, full[rows])
+        out._cache = {name: value[rows] for name, value in self._cache.items()}
         out._arm = self._arm
         if self._ref is not None:
             arrays, beta, funnel = self._ref
-            out._ref = ({name: value[::k] for name, value in arrays.items()}, beta[::k], funnel)
+            out._ref = ({name: value[rows] for name, value in arrays.items()}, beta[rows], funnel)
         return out
 
     # -- the rebuilding ------------------------------------------------------------------
@@ -293,6 +294,6 @@ class RunArrays(Mapping[str, np.ndarray]):
         return made
 
 
-def _cut(name: str, value: np.ndarray, k: int) -> np.ndarray:
-    """Every k-th row of a per-instant array; the model log's arrays whole."""
-    return value[::k] if name in ROW_ARRAYS else value
+def _cut(name: str, value: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
+    """The rows ``rows`` of a per-instant array; the model log's arrays whole."""
+    return value[rows] if name in ROW_ARRAYS else value

@@ -185,10 +185,35 @@ class Run:
         if k == 1:
             return self
         meta = {**self.meta, "every": k * int(self.meta.get("every", 1))}
+        return self._cut(slice(None, None, k), meta)
+
+    def at_rows(self, rows: np.ndarray) -> Run:
+        """The run at the control instants ``rows``, for drawing (as :meth:`every`, at chosen
+        rows: a figure keeps a transient whole and each stretch's extremes).
+
+        A v2 run rebuilds its left-out arrays for those rows only. The meta gains
+        ``"drawn_rows"``: the number kept; :meth:`save` refuses the result.
+
+        Args:
+            rows: increasing row indices, each in 0 .. N-1.
+
+        Raises:
+            ValueError: rows that are not increasing indices of this run.
+        """
+        rows = np.asarray(rows)
+        count = int(np.shape(self.arrays["dq"])[0])
+        if rows.ndim != 1 or rows.dtype.kind not in "iu" or (rows.size and (
+                rows[0] < 0 or rows[-1] >= count or np.any(np.diff(rows) <= 0))):  # fmt: skip
+            raise ValueError(f"Run.at_rows needs increasing row indices in 0 .. {count - 1}")
+        if rows.size == count:
+            return self
+        return self._cut(rows, {**self.meta, "drawn_rows": int(rows.size)})
+
+    def _cut(self, rows: slice | np.ndarray, meta: dict[str, Any]) -> Run:
         arrays = self.arrays
         if isinstance(arrays, RunArrays):
-            return Run(arrays.every(k), meta, self.wall_time)
-        cut = {name: v[::k] if name in ROW_ARRAYS else v for name, v in arrays.items()}
+            return Run(arrays.at(rows), meta, self.wall_time)
+        cut = {name: v[rows] if name in ROW_ARRAYS else v for name, v in arrays.items()}
         return Run(cut, meta, self.wall_time)
 
     def summary(self) -> RunSummary:
@@ -220,13 +245,12 @@ class Run:
             the path of ``run.npz``.
 
         Raises:
-            RunFileError: a run cut by :meth:`every` (save the full run).
+            RunFileError: a run cut by :meth:`every` or :meth:`at_rows` (save the full run).
         """
-        if "every" in self.meta:
-            raise RunFileError(
-                f"this run holds every {self.meta['every']}th instant (Run.every), for drawing; "
-                "save the full run"
-            )
+        if "every" in self.meta or "drawn_rows" in self.meta:
+            held = (f"every {self.meta['every']}th instant (Run.every)" if "every" in self.meta
+                    else f"{self.meta['drawn_rows']} of its instants (Run.at_rows)")  # fmt: skip
+            raise RunFileError(f"this run holds {held}, for drawing; save the full run")
         out = Path(directory)
         out.mkdir(parents=True, exist_ok=True)
         npz = out / "run.npz"
