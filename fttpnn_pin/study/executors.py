@@ -232,6 +232,7 @@ def _start_worker(parent: int) -> None:
     (:mod:`fttpnn_pin.cli.interrupt`) — and import the engine now, before the first run."""
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked copy: not the command's handler
     from ..sim import engine, loop  # noqa: F401  (the package, pinocchio, the compiled loop)
 
     engine.select("auto")
