@@ -18,8 +18,11 @@ Prints, in one run:
    run with them off, compiled, PID (``--chain-controller``) on the paper arm;
    then the whole arms (``--whole-only`` alone): the shipped UR5 (position + null space,
    pose) and Panda, compiled and Python cost per step against their own Python-ABA floor;
-4. the cold start: a fresh ``python -m fttpnn_pin simulate`` of 0.01 s, imports included;
-5. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2``;
+4. the command: ``fttpnn-pin simulate`` of 0.01 s and of ``--duration`` in a fresh process,
+   its wall time split into importing Pinocchio, the package's imports, prepare, the
+   engine's loop, finish, the summary, saving and the rest, and the run file's size;
+5. with ``--reproduce``: the wall time of ``fttpnn-pin reproduce --jobs 2`` against its
+   floor (its runs' engine stepping, measured in it, over 2 cores);
 6. with ``--study`` (``--study-only``: that alone): a 20-run study on 1 and 2 local
    processes and a 2-worker Dask LocalCluster (``--repeat`` rounds, the three alternated,
    the fastest of each kept), and the speed-ups: of the whole command (imports, starting the
@@ -191,22 +194,114 @@ def main() -> None:
     whole_arms(args.duration, args.repeat)
 
     with tempfile.TemporaryDirectory() as tmp:
-        started = time.perf_counter()
-        cold = [sys.executable, "-m", "fttpnn_pin", "simulate", "--duration", "0.01"]
-        subprocess.run([*cold, "--out", str(Path(tmp) / "cold")], check=True, capture_output=True)
-        print(
-            f"== cold start: a fresh process simulating 0.01 s: "
-            f"{time.perf_counter() - started:.2f} s"
-        )
+        command_split(Path(tmp), args.duration)
         if args.reproduce:
-            started = time.perf_counter()
-            repro = [sys.executable, "-m", "fttpnn_pin", "reproduce", "--jobs", "2"]
-            subprocess.run(
-                [*repro, "--out", str(Path(tmp) / "repro")], check=True, capture_output=True
-            )
-            print(f"== reproduce --jobs 2: {time.perf_counter() - started:.1f} s")
+            reproduce_floor(Path(tmp))
         if args.study:
             study_speedup(Path(tmp), args.duration, args.repeat)
+
+
+SPLIT = r"""
+import json, sys, time
+started = time.perf_counter()
+import pinocchio  # noqa: F401
+pinocchio_done = time.perf_counter()
+from fttpnn_pin.cli.main import main
+import fttpnn_pin.cli.simulate as command
+import fttpnn_pin.sim.loop as loop
+import fttpnn_pin.sim.results as results
+ready = time.perf_counter()
+spent = dict.fromkeys(("prepare", "loop", "finish", "summary", "save"), 0.0)
+
+def timed(name, fn):
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[name] += time.perf_counter() - t
+    return wrapper
+
+# the command's own functions, each timed where the command calls it
+command.prepare = timed("prepare", command.prepare)
+loop.run_loop = timed("loop", loop.run_loop)
+loop.finish = timed("finish", loop.finish)
+command.summarize = timed("summary", command.summarize)
+results.Run.save = timed("save", results.Run.save)
+code = main(["simulate", *sys.argv[2:], "--out", sys.argv[1]])
+print(json.dumps({"code": code, "total": time.perf_counter() - started, "ready": ready - started,
+                  "pinocchio": pinocchio_done - started, **spent}), file=sys.stderr)
+"""
+
+
+def command_split(tmp: Path, duration: float) -> None:
+    """``fttpnn-pin simulate`` in a fresh process, its time split where it goes: importing
+    Pinocchio, the package's imports, prepare (the arm, the reference, its checks), the
+    engine's loop, finish (the run's arrays and meta), the summary, writing the run file,
+    the rest (argument parsing, staging, printing); then the file's size. The package's
+    bytecode is compiled first (an installed package has it; this checkout's environment
+    may set PYTHONDONTWRITEBYTECODE)."""
+    import json
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    script = tmp / "split.py"
+    script.write_text(SPLIT)
+    print("== the command: fttpnn-pin simulate (fresh process, bytecode cached), best of 3")
+    print(f"{'duration':>8}  {'process':>7}  {'pin':>5}  {'package':>7}  {'prepare':>7}  "
+          f"{'loop':>6}  {'finish':>6}  {'summary':>7}  {'save':>5}  {'rest':>5}  "
+          f"{'file [MB]':>9}")  # fmt: skip
+    for seconds in (0.01, duration):
+        rounds = []
+        out = tmp / f"split_{seconds:g}"
+        for _ in range(4):  # the first compiles the bytecode: not counted
+            started = time.perf_counter()
+            done = subprocess.run(
+                [sys.executable, str(script), str(out), "--duration", repr(seconds)],
+                env=env, check=True, capture_output=True, text=True,
+            )  # fmt: skip
+            times = json.loads(done.stderr.strip().splitlines()[-1])
+            rounds.append({**times, "process": time.perf_counter() - started})
+        best = min(rounds[1:], key=lambda r: r["process"])
+        steps = sum(best[k] for k in ("prepare", "loop", "finish", "summary", "save"))
+        rest = best["total"] - best["ready"] - steps
+        size = (out / "run.npz").stat().st_size / 1e6
+        print(f"{seconds:8g}  {best['process']:7.3f}  {best['pinocchio']:5.2f}  "
+              f"{best['ready'] - best['pinocchio']:7.3f}  {best['prepare']:7.3f}  "
+              f"{best['loop']:6.3f}  {best['finish']:6.3f}  {best['summary']:7.3f}  "
+              f"{best['save']:5.3f}  {rest:5.3f}  {size:9.2f}")  # fmt: skip
+    print(
+        "(seconds; process: the whole fresh process, interpreter start included; pin: "
+        "`import pinocchio`)"
+    )
+
+
+def reproduce_floor(tmp: Path) -> None:
+    """``fttpnn-pin reproduce --jobs 2`` against its compute floor: the engines' own stepping
+    time of its runs (each run's ``loop_time`` in ``wall.json``, measured in this
+    reproduction), summed, over the 2 workers."""
+    import json
+
+    out = tmp / "repro"
+    started = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "fttpnn_pin", "reproduce", "--jobs", "2", "--out", str(out)],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    wall = time.perf_counter() - started
+    loops = [json.loads(p.read_text()).get("loop_time") for p in out.glob("runs/*/wall.json")]
+    stepping = sum(v for v in loops if isinstance(v, (int, float)))
+    floor = stepping / 2
+    drawing = re.search(r"replay page, in ([0-9.]+) s", done.stderr)
+    report = re.search(r"report: ([0-9.]+) s", done.stderr)
+    split = "" if drawing is None or report is None else (
+        f"; figures and replay page {float(drawing.group(1)):.1f} s, report "
+        f"{float(report.group(1)):.1f} s, the runs and start-up the other "
+        f"{wall - float(drawing.group(1)) - float(report.group(1)):.1f} s")  # fmt: skip
+    print(
+        f"== reproduce --jobs 2: {wall:.1f} s, {wall / floor:.2f}x its floor ({len(loops)} "
+        f"runs; their engines' stepping {stepping:.1f} s, over 2 cores {floor:.1f} s){split}"
+    )
 
 
 WHOLE = ("ur5", "ur5_pose", "panda")

@@ -32,6 +32,7 @@ __all__ = [
     "period_count",
     "require",
     "require_positive",
+    "type_hints",
 ]
 
 _FORMS = {
@@ -138,7 +139,7 @@ def normalise(hint: Any, value: Any, key: str) -> Any:
 _HINTS: dict[type, dict[str, Any]] = {}
 
 
-def _type_hints(cls: type) -> dict[str, Any]:
+def type_hints(cls: type) -> dict[str, Any]:
     """A class's resolved hints, once: ``get_type_hints`` compiles every string annotation
     on each call, the larger part of checking a section (a study checks thousands)."""
     found = _HINTS.get(cls)
@@ -157,7 +158,7 @@ def check_fields(obj: Any, section: str) -> None:
     Raises:
         ConfigError: the first field whose value has the wrong form.
     """
-    hints = _type_hints(type(obj))
+    hints = type_hints(type(obj))
     for field in dataclasses.fields(obj):
         if not field.init:
             continue

@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import json
 import math
-import typing
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -68,7 +67,7 @@ import numpy as np
 from ..errors import ConfigError, RunFileError
 from ..files import atomic_write, atomic_write_text, json_safe, json_text
 from ..scenario.core import SECTIONS, scenario_from_dict
-from ..values import MAX_DEPTH, check_depth, normalise
+from ..values import MAX_DEPTH, check_depth, normalise, type_hints
 from .derive import DERIVABLE, ROW_ARRAYS, TASK_DERIVED, ArrayHeader, RunArrays, grid, same_bits
 from .setup import available_memory
 
@@ -441,7 +440,7 @@ def check_meta(meta: Mapping[str, Any]) -> None:
             raise RunFileError(
                 f"the run's meta.scenario.{section} is not a table; the file is damaged"
             )
-        hints = typing.get_type_hints(cls)
+        hints = type_hints(cls)
         checks += [
             (hints[k], v, f"meta.scenario.{section}.{k}") for k, v in table.items() if k in hints
         ]

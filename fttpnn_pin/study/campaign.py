@@ -4,9 +4,10 @@
 scenario hash and a scenario: :class:`PlannedRun`) and a ``runs/`` folder, it keeps every run
 whose files there validate, takes finished runs from an earlier folder (hard links, no copy)
 when asked, runs the others on an executor with one progress printer, and writes each run's
-``wall.json`` as it finishes. A study (:func:`run_study`) and the paper's reproduction
-(:func:`fttpnn_pin.paper.reproduce`) both run through it; the latter writes into a
-:func:`resumable_stage`.
+``wall.json`` as it finishes (``wall_time``: the whole task's [s]; ``loop_time``: the
+engine's stepping alone, None for a run that did not finish: a benchmark's floor). A study
+(:func:`run_study`) and the paper's reproduction (:func:`fttpnn_pin.paper.reproduce`) both
+run through it; the latter writes into a :func:`resumable_stage`.
 
 
 Into ``DIR``: ``study.json`` (the expanded plan and the package version, first),
@@ -54,6 +55,7 @@ from ..files import (
 from ..scenario.core import Scenario, scenario_to_dict
 from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
+from ..values import type_hints
 from .executors import DaskExecutor, InProcess, LocalPool, Task
 from .expand import StudyRun, estimate_wall, expand, total_steps
 from .progress import RunProgress
@@ -119,7 +121,7 @@ def _conforms(value: Any, hint: Any) -> bool:
     if origin is list:
         return isinstance(value, list) and all(_conforms(v, args[0]) for v in value)
     if typing.is_typeddict(hint):
-        fields = typing.get_type_hints(hint)
+        fields = type_hints(hint)
         return (
             isinstance(value, dict)
             and set(fields) <= set(value)
@@ -438,7 +440,8 @@ def run_runs(
         out.summaries[run.id] = record["summary"]
         wall = out.walls[run.id] = record["wall_time"]
         if wall is not None:
-            atomic_write_text(runs_dir / run.id / "wall.json", json_text({"wall_time": wall}))
+            times = {"wall_time": wall, "loop_time": record.get("loop_time")}  # the engine's
+            atomic_write_text(runs_dir / run.id / "wall.json", json_text(times))
         progress(label(run), record["summary"], wall)
 
     tasks = [
