@@ -27,10 +27,12 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import importlib
 import json
 import os
 import shutil
 import sys
+import threading
 import time
 import types
 import typing
@@ -604,6 +606,17 @@ def run_study(
     target.mkdir(parents=True, exist_ok=True)
     write_marker(target, "fttpnn-pin study", KINDS["study"])  # no manifest: the study rule
     atomic_write_text(target / "study.json", json_text(_plan(spec, runs)))
+    # The figures' imports (Matplotlib: ~1 s) while other processes run the runs: serial
+    # time turned into time shared with them (a 20-run study's whole-command speed-up).
+    drawing = (
+        None
+        if isinstance(executor, InProcess)
+        else threading.Thread(
+            target=importlib.import_module, args=("fttpnn_pin.viz.study_figures",), daemon=True
+        )
+    )
+    if drawing is not None:
+        drawing.start()
     executed = run_runs(
         runs, target / "runs", executor, title=f"study {spec.name}", stream=stream,
         keep=lambda run: keep_runs, label=lambda run: f"{run.id} {run.controller} "
@@ -612,6 +625,8 @@ def run_study(
     summaries, walls, todo, ran_wall = (executed.summaries, executed.walls, executed.ran,
                                         time.perf_counter() - started)  # fmt: skip
     atomic_write_text(target / "results.csv", results_csv(runs, summaries, walls))
+    if drawing is not None:
+        drawing.join()  # a failed import fails again, with its error, in _figures
     figures = _figures(spec, runs, summaries, target)
     table = summary_tables(runs, summaries)
     counts = {k: sum(row_status(s) == k for s in summaries.values())
