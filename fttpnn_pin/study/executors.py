@@ -72,8 +72,10 @@ KILL_VARIABLE = "FTTPNN_STUDY_KILL"
 WORKERS_PER_CORE = 4
 """Most worker processes per core: beyond that they only wait for the cores, in memory."""
 WORKER_MEMORY = 256 * 2**20
-"""Memory one worker takes [bytes]: 230 MiB peak RSS measured for a 10 s paper run in a
-fresh process (2026-12-17; pinocchio, yourdfpy and the run's logs), rounded up."""
+"""Memory one worker takes [bytes]: 172 MiB peak RSS measured for a 10 s paper FTTP-NN
+run kept and reduced in a fresh process (2026-12-17, ``/usr/bin/time -v``: pinocchio, the
+engine and the run's logs; 230 MiB before the stdlib URDF reader and the v2 run file),
+rounded up with room for a longer or wider arm's."""
 WATCH_PERIOD = 0.5
 """How often a worker's watchdog looks for its parent [s]."""
 CHUNK_STEPS = 200_000
