@@ -449,3 +449,16 @@ def test_a_figure_s_runs_keep_the_transient_and_every_velocity_peak(tmp_path: Pa
     for name, run in runs.items():
         for key in ("x", "dx", "e", "eps", "bound_hi", "tau"):
             assert np.array_equal(cut[name][key], run[key][rows], equal_nan=True), (name, key)
+
+
+def test_the_longest_runs_go_first_and_none_is_lost() -> None:
+    from fttpnn_pin.paper.reproduction import longest_first, paper_runs
+
+    plan = rep.paper_plan(paper_scenario())
+    runs = paper_runs(plan)
+    order = longest_first(plan, runs)
+    assert sorted(r.id for r in order) == sorted(r.id for r in runs)
+    whole = {case.run for case in plan.whole_arms}
+    assert whole and {r.id for r in order[: len(whole)]} == whole
+    rest = [r.scenario.timing.steps * r.scenario.timing.plant_substeps for r in order[len(whole) :]]
+    assert rest == sorted(rest, reverse=True) and len(set(rest)) > 1

@@ -50,7 +50,15 @@ from .plan import PAYLOAD, Plan, paper_plan
 from .robustness import robustness_table
 from .whole_arms import whole_arm_table
 
-__all__ = ["DRAWN_BUCKETS", "PaperRun", "drawn", "drawn_together", "paper_runs", "reproduce"]
+__all__ = [
+    "DRAWN_BUCKETS",
+    "PaperRun",
+    "drawn",
+    "drawn_together",
+    "longest_first",
+    "paper_runs",
+    "reproduce",
+]
 
 DRAWN_BUCKETS = 4000
 """Buckets a run is decimated into after its transient (:func:`drawn`): those of
@@ -94,6 +102,20 @@ def paper_runs(plan: Plan, duration: float | None = None) -> list[PaperRun]:
         scenario = apply_overrides(bases[spec.base], [*spec.overrides, *extra])
         runs.append(PaperRun(spec, scenario, scenario_hash(scenario)))
     return runs
+
+
+def longest_first(plan: Plan, runs: Sequence[PaperRun]) -> list[PaperRun]:
+    """``runs`` in the order they are handed to the workers: the whole arms' first (5-10 s
+    each against at most 2.5 s for any other, measured on a 2-core Xeon: they ended the plan
+    and made its tail), then by plant steps, longest first, so that the last to finish are
+    short. Only the execution order: every table keeps the plan's."""
+    whole = {case.run for case in plan.whole_arms}
+
+    def cost(run: PaperRun) -> tuple[bool, int]:
+        timing = run.scenario.timing
+        return run.id not in whole, -timing.steps * timing.plant_substeps
+
+    return sorted(runs, key=cost)  # stable: the plan's order among equals
 
 
 def _spec(run: PaperRun) -> dict[str, Any]:
@@ -441,7 +463,8 @@ def reproduce(
     try:
         with resumable_stage(target, command, KINDS["reproduce"]) as stage:
             executed = run_runs(
-                runs, stage / "runs", executor, title="reproduce", stream=stream,
+                longest_first(plan, runs), stage / "runs", executor, title="reproduce",
+                stream=stream,
                 keep=lambda run: run.spec.keep, attach=_spec, reduce=True, redo_failed=True,
                 earlier=target / "runs" if target.is_dir() else None,
             )  # fmt: skip
