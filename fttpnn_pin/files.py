@@ -69,10 +69,12 @@ __all__ = [
     "check_writable_folder",
     "copy_file",
     "folder_kind",
+    "hidden_name",
     "json_safe",
     "json_text",
     "kind_of_command",
     "remove_stale_temporaries",
+    "replace_folder",
     "staged_folder",
     "write_marker",
 ]
@@ -129,7 +131,7 @@ _MARKER_LIMIT = 1 << 22  # a marker longer than this was not written by the pack
 _SHOWN = 3  # foreign files named in a refusal
 
 
-def _short(name: str) -> str:
+def hidden_name(name: str) -> str:
     """``name``, shortened (with a digest, so distinct names stay distinct) where it is the
     prefix of a hidden name beside it, so that a name near the file system's limit still
     leaves room for the temporary and staging names."""
@@ -244,7 +246,7 @@ def atomic_write(path: str | Path, write: Callable[[IO[bytes]], Any]) -> Path:
     target = Path(path)
     _check_node(target, "output file", folder=False)
     fd, tmp = tempfile.mkstemp(
-        dir=target.parent, prefix=f".{_short(target.name)}.", suffix=TEMP_SUFFIX
+        dir=target.parent, prefix=f".{hidden_name(target.name)}.", suffix=TEMP_SUFFIX
     )
     try:
         with os.fdopen(fd, "wb") as handle:
@@ -287,7 +289,7 @@ def json_text(data: Any) -> str:
 
 
 def _stage_glob(root: Path) -> str:
-    return f".{_short(root.name)}.*{STAGE_SUFFIX}"
+    return f".{hidden_name(root.name)}.*{STAGE_SUFFIX}"
 
 
 def remove_stale_temporaries(folder: str | Path) -> int:
@@ -601,6 +603,23 @@ def _manifest(stage: Path) -> list[str]:
     return [rel for rel, entry in _entries(stage) if not entry.is_dir(follow_symlinks=False)]
 
 
+def replace_folder(stage: Path, final: Path) -> None:
+    """Put the folder ``stage`` where ``final`` is, whole: an existing ``final`` is moved
+    aside first (a hidden name beside it), put back if the move fails, then removed. The
+    caller checks that ``final`` is the package's to replace."""
+    if not final.is_dir():
+        os.replace(stage, final)
+        return
+    old = final.with_name(f".{hidden_name(final.name)}.{os.getpid()}.old{STAGE_SUFFIX}")
+    os.replace(final, old)
+    try:
+        os.replace(stage, final)
+    except BaseException:
+        os.replace(old, final)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
 @contextmanager
 def staged_folder(target: str | Path, command: str, kind: str | None = None) -> Iterator[Path]:
     """Write a results folder under a staging name beside ``target``, then move it in whole.
@@ -627,7 +646,9 @@ def staged_folder(target: str | Path, command: str, kind: str | None = None) -> 
     remove_stale_temporaries(final)
     stage = Path(
         tempfile.mkdtemp(
-            dir=final.parent, prefix=f".{_short(final.name)}.{os.getpid()}.", suffix=STAGE_SUFFIX
+            dir=final.parent,
+            prefix=f".{hidden_name(final.name)}.{os.getpid()}.",
+            suffix=STAGE_SUFFIX,
         )
     )
     _STAGED.add(stage)
@@ -638,16 +659,7 @@ def staged_folder(target: str | Path, command: str, kind: str | None = None) -> 
         if final.is_dir():
             # something may have been put there meanwhile: leave it be
             _check_owned(final, "--out", kind)
-            old = final.with_name(f".{_short(final.name)}.{os.getpid()}.old{STAGE_SUFFIX}")
-            os.replace(final, old)
-            try:
-                os.replace(stage, final)
-            except BaseException:
-                os.replace(old, final)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(stage, final)
+        replace_folder(stage, final)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise

@@ -26,7 +26,6 @@ table and the report are written atomically at the end.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import importlib
 import json
 import os
@@ -46,12 +45,13 @@ from ..errors import ConfigError
 from ..files import (
     KINDS,
     MARKER,
-    STAGE_SUFFIX,
     TEMP_SUFFIX,
     atomic_write_text,
     check_output_folder,
+    hidden_name,
     json_text,
     remove_stale_temporaries,
+    replace_folder,
     write_marker,
 )
 from ..scenario.core import Scenario, scenario_to_dict
@@ -499,13 +499,6 @@ RESUME_SUFFIX = ".fttpnn-resume"
 """Suffix of the hidden folder beside a results folder that :func:`resumable_stage` writes."""
 
 
-def _short(name: str) -> str:
-    # as fttpnn_pin.files shortens its hidden names: room left under NAME_MAX for the suffix
-    if len(name) <= 64:
-        return name
-    return f"{name[:48]}-{hashlib.sha256(name.encode('utf-8', 'surrogateescape')).hexdigest()[:8]}"
-
-
 @contextlib.contextmanager
 def resumable_stage(target: Path, command: str, kind: str) -> Iterator[Path]:
     """Write a results folder under a hidden name beside ``target`` that outlives a failure,
@@ -525,7 +518,7 @@ def resumable_stage(target: Path, command: str, kind: str) -> Iterator[Path]:
             writes it now.
     """
     final = target.resolve()
-    stage = final.parent / f".{_short(final.name)}{RESUME_SUFFIX}"
+    stage = final.parent / f".{hidden_name(final.name)}{RESUME_SUFFIX}"
     check_output_folder(target, "--out", kind)
     if stage.exists() or stage.is_symlink():
         check_output_folder(stage, "--out", kind)  # ours, of this kind, only its files
@@ -543,16 +536,7 @@ def resumable_stage(target: Path, command: str, kind: str) -> Iterator[Path]:
         write_marker(stage, command, kind, files)
         if final.is_dir():
             check_output_folder(target, "--out", kind)  # something may have been put there
-            old = final.with_name(f".{_short(final.name)}.{os.getpid()}.old{STAGE_SUFFIX}")
-            os.replace(final, old)
-            try:
-                os.replace(stage, final)
-            except BaseException:
-                os.replace(old, final)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(stage, final)
+        replace_folder(stage, final)
 
 
 @contextlib.contextmanager
