@@ -479,14 +479,18 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         meta["nullspace_posture"] = run.nullspace.posture.tolist()
     if run.real.disturbance is not None:
         arrays["tau_ext"] = run.real.disturbance  # on the plant with tau, held the same way
-    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=_derived(run, arrays))
+    derived = _derived(run, arrays, own_eps=looped.log.eps is not None)
+    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=derived)
 
 
-def _derived(run: Prepared, arrays: dict[str, np.ndarray]) -> tuple[str, ...]:
+def _derived(run: Prepared, arrays: dict[str, np.ndarray], own_eps: bool) -> tuple[str, ...]:
     """The task arrays a saved run leaves out, as :mod:`~fttpnn_pin.sim.derive` rebuilds
-    them: all but a controller's own eps where it is not the funnel's transformation of the
-    true e (FTTP-NN's comes from the measured state: noise, delay, quantisation)."""
+    them: all but a controller's own eps (``own_eps``) where it is not the funnel's
+    transformation of the true e (FTTP-NN's comes from the measured state: noise, delay,
+    quantisation). Another controller's eps is that transformation already (the recorder's)."""
     names: tuple[str, ...] = ("x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi")
+    if not own_eps:
+        return (*names, "eps")
     beta, _rate = run.reference.axes()
     if same_bits(arrays["eps"], run.funnel.transform(arrays["e"], beta)):
         names += ("eps",)
