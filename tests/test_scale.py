@@ -74,8 +74,10 @@ def test_scale_task_pose_writes_a_whole_arm_that_runs(tmp_path: Path) -> None:
     result = _cli("scale", "--urdf", UR5, "--tip-frame", "tool0", "--task", "pose", "--no-check")
     assert result.returncode == 0, result.stderr
     header = [line for line in result.stdout.splitlines() if line.startswith("#")]
-    assert "# Task: pose (m = 6): the tip's position along world x, y, z and its orientation " \
-        "(log3 of R), of tip frame tool0." in header  # fmt: skip
+    assert "# Task: pose (m = 6): x = (x, y, z) [m], the tip's position along world x, y, z, " \
+        "then (rx, ry, rz) [rad], its orientation: the rotation vector log3(R) of the tip " \
+        "frame's rotation R, in the world frame." in header  # fmt: skip
+    assert "# Tip frame: tool0 (its origin)." in header
     assert any(line.startswith("# Joints (n = 6): shoulder_pan_joint,") and
                line.endswith("; locked: none.") for line in header)  # fmt: skip
     assert any(line.startswith("# Orientation: held at the start's") for line in header)
@@ -94,17 +96,33 @@ def test_scale_task_pose_writes_a_whole_arm_that_runs(tmp_path: Path) -> None:
 def test_scale_says_which_joints_the_chain_default_locks() -> None:
     result = _cli("scale", "--urdf", PANDA, "--tip-frame", "panda_hand", "--no-check")
     assert result.returncode == 0, result.stderr
-    assert "# Task: position (m = 3): the tip's position along world x, y, z, of tip frame " \
-        "panda_hand." in result.stdout  # fmt: skip
+    assert "# Task: position (m = 3): x = (x, y, z) [m], the tip's position along world x, " \
+        "y, z.\n# Tip frame: panda_hand (its origin)." in result.stdout  # fmt: skip
     assert "; locked: panda_finger_joint1, panda_finger_joint2." in result.stdout
     assert "# n > m: [nullspace] pulls the 4 free directions to the posture q(0)" in result.stdout
     written = scenario_from_dict(tomllib.loads(result.stdout))
     assert written.arm.task == "position" and len(written.initial.q_guess) == 7
 
 
+SO101 = "package://example-robot-data/robots/so_arm_description/urdf/so101.urdf"
+
+
 def test_scale_says_the_plane_of_a_slice() -> None:
-    result = _cli("scale", "--urdf", URDF, "--tip-frame", "EE", "--no-check")
-    assert "# Task: planar (m = 2): the tip's position in the plane of world " in result.stdout
+    """The SO-101's shoulder-elbow slice moves in world x-z: the header and stderr say so."""
+    result = _cli("scale", "--urdf", SO101, "--joints", "shoulder_lift,elbow_flex", "--no-check")
+    assert result.returncode == 0, result.stderr
+    what = (
+        "x = (x, z) [m], the tip's position in the world x-z plane (its normal: world y, "
+        "the joint axes)"
+    )
+    header = [line for line in result.stdout.splitlines() if line.startswith("#")]
+    assert f"# Task: planar (m = 2): {what}." in header
+    assert "# Tip frame: gripper_frame_link (its origin)." in header
+    assert "# View (path plot and replay): world x to the right, z up, seen from -y." in header
+    assert result.stderr == (
+        f"fttpnn-pin scale: planar task, {what}, of tip frame gripper_frame_link (the "
+        "scenario's header on stdout says more)\n"
+    )
     assert scenario_from_dict(tomllib.loads(result.stdout)).arm.task == ""  # as it was
 
 

@@ -81,10 +81,10 @@ def test_panda_text_report(capfd):
     code, out, _err = cli(capfd, *PANDA_ARM, "--samples", "20")
     assert code == 0
     lines = out.splitlines()
-    assert "(tip frame 'panda_hand')" in lines[0]
+    assert lines[1] == "tip frame   panda_hand (its origin)"
     assert "locked      panda_finger_joint1, panda_finger_joint2" in lines
     task = next(line for line in lines if line.startswith("task        "))
-    assert "position: the tip's position along world x, y, z" in task
+    assert "position: x = (x, y, z) [m], the tip's position along world x, y, z;" in task
     assert "m = 3 coordinates, n = 7 joints (4 redundant" in task
     assert any(line.startswith("worst J     sigma_min/sigma_max ") for line in lines)
     assert "skipped     0 singular states (sigma_min(J)/sigma_max(J) < 0.01)" in out
@@ -244,5 +244,6 @@ def test_square_arms_keep_their_rows_and_gain_the_header(capfd):
     assert (report["task"], report["task_rows"], report["locked_joints"]) == ("planar", [0, 1], [])
     assert "Property 2: dHx - 2Cx skew, Pinocchio" in [row["quantity"] for row in report["rows"]]
     code, out, _err = cli(capfd, "--samples", "30")
-    assert "task        planar: the tip's position in the world x-y plane; m = 2" in out
+    assert "task        planar: x = (x, y) [m], the tip's position in the world x-y plane " \
+        "(its normal: world z, the joint axes); m = 2" in out  # fmt: skip
     assert "locked      none" in out and "not identities" not in out

@@ -12,8 +12,10 @@ limits (``--centre-start``: the paper's start at its centre). A check run of FTT
 (:func:`fttpnn_pin.sim.period.stable_period`) tries the written control period and, if the
 loop diverges or leaves its funnel there, halves it until it holds: the scenario gets that
 period, and stderr one line saying so. The TOML goes to stdout (``--config my.toml`` runs
-it); what was measured goes into its header comments, with the task, the tip frame, its axes
-and the joints kept and locked.
+it); what was measured goes into its header comments, with the task, its world axes (a
+planar task's plane and normal), the tip frame and offset, the view the path plot and the
+replay take, and the joints kept and locked. stderr gets one line with the task and its
+world axes too: the documented ``scale ... > my.toml`` shows a terminal nothing else.
 
 A whole arm (all the joints of its chain by default, more than the task's coordinates, or
 ``--task pose``) gets a start well inside its joint ranges, ``[nullspace]`` gains sized to
@@ -154,6 +156,13 @@ def run(args: argparse.Namespace) -> int:
         + checked
     )
     print(scenario_to_toml(scenario, header), end="")
+    if fit.arm is not None:  # `scale > my.toml` hides the header: say what x is where it shows
+        space = fit.arm.task_space
+        print(
+            f"fttpnn-pin scale: {fit.arm.task} task, {space.what()}, of tip frame "
+            f"{space.tip_frame} (the scenario's header on stdout says more)",
+            file=sys.stderr,
+        )
     return 0
 
 
@@ -163,16 +172,13 @@ def _task_lines(fit: Fit, scenario: Scenario) -> str:
     arm = fit.arm
     if arm is None:
         return ""
-    axes = ", ".join("xyz"[r] for r in arm.rows)
-    what = {
-        "planar": f"the tip's position in the plane of world {axes}",
-        "position": f"the tip's position along world {axes}",
-        "pose": f"the tip's position along world {axes} and its orientation (log3 of R)",
-    }[arm.task]
+    space = arm.task_space
     joints = ", ".join(arm.model.names[1:])
     locked = ", ".join(arm.locked_joints) or "none"
     lines = [
-        f"Task: {arm.task} (m = {arm.m}): {what}, of tip frame {arm.tip_frame}.",
+        f"Task: {arm.task} (m = {arm.m}): {space.what()}.",
+        f"Tip frame: {space.tip()}.",
+        f"View (path plot and replay): {space.view.describe()}.",
         f"Joints (n = {arm.n}): {joints}; locked: {locked}.",
     ]
     if arm.n > arm.m:

@@ -20,6 +20,7 @@ from .arm import PAPER_GRAVITY, PAPER_TIP_FRAME, Arm, check_task_rank, load_arm,
 from .ik import solve_position
 from .params import PlanarGeometry, analytic_form_gaps, derive_paper_params, planar_geometry
 from .plausibility import MAX_JOINTS, TRIANGLE_TOL, check_mass_matrix, check_urdf_size, inspect_urdf
+from .task_space import AXIS_NAMES, TaskSpace, TaskView, task_view
 from .urdf import (
     add_offset_frame,
     chain_joints,
@@ -44,6 +45,7 @@ from .workspace import (
 )
 
 __all__ = [
+    "AXIS_NAMES",
     "MAX_JOINTS",
     "PAPER_GRAVITY",
     "PAPER_PARAMS",
@@ -52,6 +54,8 @@ __all__ = [
     "Arm",
     "PaperParams",
     "PlanarGeometry",
+    "TaskSpace",
+    "TaskView",
     "Vector",
     "add_offset_frame",
     "analytic_form_gaps",
@@ -86,6 +90,7 @@ __all__ = [
     "robot_data_dir",
     "solve_position",
     "task_rows",
+    "task_view",
     "workspace_dynamics",
     "workspace_force",
     "workspace_rows",

@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from ..errors import ModelError
 from .plausibility import check_mass_matrix
+from .task_space import TaskSpace
 from .urdf import (
     add_offset_frame,
     chain_joints,
@@ -78,6 +79,8 @@ class Arm:
             follow the position's).
         locked_joints: the URDF's joints locked on loading (off the tip's chain, or not in
             ``arm.joints``), in model order.
+        tip_offset: the controlled point [m] in the coordinates of the URDF frame
+            ``tip_frame`` was added to (``arm.tip_offset``); zeros: ``tip_frame``'s origin.
     """
 
     model: pin.Model
@@ -89,6 +92,7 @@ class Arm:
     package_dirs: tuple[str, ...] = ()
     task: str = "position"
     locked_joints: tuple[str, ...] = ()
+    tip_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     _rows: slice = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -114,6 +118,14 @@ class Arm:
     def pose(self) -> bool:
         """Whether the orientation is controlled too (``task = "pose"``)."""
         return self.task == "pose"
+
+    @property
+    def task_space(self) -> TaskSpace:
+        """What x is: its world axes, a planar task's plane, the controlled point."""
+        base = self.tip_frame
+        if any(self.tip_offset):  # add_offset_frame's frame hangs from the frame it offsets
+            base = self.model.frames[self.model.frames[self.tip_frame_id].parentFrame].name
+        return TaskSpace(self.task, self.rows, self.tip_frame, base, self.tip_offset)
 
     @property
     def gravity(self) -> np.ndarray:
@@ -332,9 +344,11 @@ def load_arm(
             has_tip = model.existFrame(PAPER_TIP_FRAME)
             tip_frame = PAPER_TIP_FRAME if has_tip else model.frames[-1].name
         tip_id = frame_id(model, tip_frame, path)
+        offset = (0.0, 0.0, 0.0)
         if tip_offset is not None and any(tip_offset):
             tip_frame = add_offset_frame(model, tip_frame, tip_offset, path)
             tip_id = frame_id(model, tip_frame, path)
+            offset = (float(tip_offset[0]), float(tip_offset[1]), float(tip_offset[2]))
         if gravity is None:
             gravity = PAPER_GRAVITY if shipped else tuple(model.gravity.linear)
         model.gravity.linear = parse_gravity(gravity)
@@ -349,6 +363,7 @@ def load_arm(
             package_dirs=package_dirs,
             task=task,
             locked_joints=locked,
+            tip_offset=offset,
         )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from ..model.task_space import TaskSpace
 from .session import (
     ABOUT_CLOSED_FORMS,
     ABOUT_MODEL,
@@ -46,11 +47,14 @@ def _header(report: ValidationReport) -> list[str]:
         )
     locked = ", ".join(report.locked_joints) or "none"
     worst_q = ", ".join(f"{v:.3f}" for v in report.worst_sigma_q)
+    space = _space(report)
     return [
-        f"URDF        {report.urdf} (tip frame '{report.tip_frame}')",
+        f"URDF        {report.urdf}",
+        f"tip frame   {space.tip()}",
         f"joints      {', '.join(report.joints)}",
         f"locked      {locked}",
-        f"task        {_task(report)}",
+        f"task        {_task(report, space)}",
+        f"view        path plot and replay: {space.view.describe()}",
         f"gravity     ({g}) m/s^2",
         f"model       {model}",
         f"states      {report.samples} (seed {report.seed}): q in [-pi, pi)^{n} rad, "
@@ -62,18 +66,18 @@ def _header(report: ValidationReport) -> list[str]:
     ]
 
 
-def _task(report: ValidationReport) -> str:
-    """What was validated: the task, its world axes or plane, m and n."""
-    axes = ", ".join("xyz"[r] for r in report.task_rows)
-    if report.task == "planar":
-        what = f"planar: the tip's position in the world {axes.replace(', ', '-')} plane"
-    elif report.task == "pose":
-        what = (
-            f"pose: the tip's position along world {axes} and its orientation (rotation "
-            "vector log3(R), world frame; J's angular rows give omega)"
-        )
-    else:
-        what = f"position: the tip's position along world {axes}"
+def _space(report: ValidationReport) -> TaskSpace:
+    """The report's task space; one made without an arm names the frame, no offset."""
+    if report.task_space is not None:
+        return report.task_space
+    return TaskSpace(report.task, report.task_rows, report.tip_frame, report.tip_frame)
+
+
+def _task(report: ValidationReport, space: TaskSpace) -> str:
+    """What was validated: the task, its world axes or plane (:meth:`TaskSpace.what`), m, n."""
+    what = f"{report.task}: {space.what()}"
+    if report.task == "pose":
+        what += " (J's angular rows give omega)"
     n, m = len(report.joints), report.m
     if n > m:
         extra = f"{n - m} redundant: Khatib's operational-space form, Lambda = (J H^-1 J^T)^-1"

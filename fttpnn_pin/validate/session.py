@@ -38,6 +38,7 @@ from ..errors import ConfigError, ModelError
 from ..model.analytic import PAPER_PARAMS, PaperParams
 from ..model.arm import Arm
 from ..model.params import analytic_form_gaps, derive_paper_params
+from ..model.task_space import TaskSpace
 from ..model.workspace import analytic_workspace_dynamics, pinocchio_workspace_dynamics
 from .closed_forms import ClosedFormChecks
 from .operational import POSE_UNITS, NonIdentity, OperationalSpaceProperties
@@ -126,6 +127,8 @@ class ValidationReport:
         worst_sigma_q: its joint angles [rad].
         non_identities: for n > m, what holds for n = m but not here, with the measured gap
             (not checks: they count for no verdict); empty for n = m.
+        task_space: what x is: its world axes, plane, the controlled point
+            (:attr:`Arm.task_space`); None for a report made without an arm.
     """
 
     urdf: str
@@ -148,6 +151,7 @@ class ValidationReport:
     worst_sigma_state: int
     worst_sigma_q: tuple[float, ...]
     non_identities: tuple[NonIdentity, ...]
+    task_space: TaskSpace | None = None
 
     @property
     def redundant(self) -> bool:
@@ -187,6 +191,7 @@ class ValidationReport:
         out["described"] = self.described
         out["exit_code"] = self.exit_code
         out["redundant"] = self.redundant
+        out["task_space"] = None if self.task_space is None else self.task_space.to_dict()
         out["rows"] = [{k: finite_or_none(v) for k, v in asdict(r).items()} for r in self.rows]
         for row, src in zip(out["param_rows"], self.param_rows, strict=True):
             row["rel_diff"] = src.rel_diff
@@ -327,4 +332,5 @@ def validate_arm(
         worst_sigma_state=run.worst[1],
         worst_sigma_q=tuple(float(v) for v in run.worst[2]),
         non_identities=() if run.operational is None else run.operational.non_identities(),
+        task_space=arm.task_space,
     )
