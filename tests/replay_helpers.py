@@ -46,6 +46,7 @@ def synthetic_run(
     gravity: tuple[float, float, float] = PAPER_GRAVITY,
     controller: str = "fttpnn",
     amplitude: float = 0.9,
+    joints: tuple[str, ...] | None = None,
 ) -> Run:
     """A smooth sweep of the arm with a circular desired path and a narrowing funnel.
 
@@ -56,9 +57,10 @@ def synthetic_run(
         gravity: world gravity stored in the meta [m/s^2].
         controller: name stored in the meta.
         amplitude: joint sweep amplitude [rad].
+        joints: the joints kept (``arm.joints``); None for the tip's chain.
     """
     path = paper_urdf() if urdf is None else Path(urdf)
-    arm: Arm = load_arm(path, None, gravity)
+    arm: Arm = load_arm(path, None, gravity, joints=joints)
     t = np.arange(round(duration / period) + 1) * period
     phase = 2 * np.pi * t / duration
     sweeps = [amplitude * np.sin(phase), 1.2 + amplitude * 0.6 * np.sin(2 * phase)]
@@ -99,7 +101,11 @@ def synthetic_run(
         "tip_frame": arm.tip_frame,
         "gravity": list(gravity),
         "workspace_rows": list(arm.rows),
-        "scenario": {"name": "synthetic", "arm": {"urdf": str(path)}},
+        "scenario": {
+            "name": "synthetic",
+            "arm": {"urdf": str(path), "joints": list(joints or ())},
+            "funnel": {"T": duration / 2},  # what the plots' steady window needs
+        },
         "version": "test",
     }
     return Run(arrays=arrays, meta=meta)

@@ -12,13 +12,38 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from ..model.task_space import task_view
 from ..sim.results import Run
 from .paper import plot_axis, plot_estimates, plot_path, plot_torque
 from .style import LABELS, MAX_POINTS, PALETTE, save
 
-__all__ = ["plot_path_3d", "write_figures"]
+__all__ = ["plot_path_3d", "plot_plane_path", "write_figures"]
 
 _AXIS_NAMES = "xyz"
+
+
+def _rows(run: Run) -> list[int]:
+    return [int(r) for r in run.meta.get("workspace_rows", range(min(3, run.x.shape[1])))]
+
+
+def plot_plane_path(runs: Mapping[str, Run], title: str | None = None) -> Figure:
+    """A planar task's path (Figure 3's layout) with the view the replay takes.
+
+    Figure 3 draws x_1 to the right and x_2 up, which is what
+    :func:`~fttpnn_pin.model.task_view` defines for the replay's camera too: the axes are
+    labelled with the world axes it names, and the title says from which side the plane is
+    seen (the SO-101's x-z slice from -y).
+    """
+    ref = next(iter(runs.values()))
+    rows = _rows(ref)
+    view = task_view(rows)
+    fig = plot_path(runs, title=title)
+    for ax in fig.axes:
+        ax.set(xlabel=f"$x_1$ = world {_AXIS_NAMES[rows[0]]} [m]",
+               ylabel=f"$x_2$ = world {_AXIS_NAMES[rows[1]]} [m]")  # fmt: skip
+    if title is None:
+        fig.suptitle(f"tip path: {view.describe()}")
+    return fig
 
 
 def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
@@ -27,6 +52,9 @@ def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
     ax = fig.add_subplot(projection="3d")
     ref = next(iter(runs.values()))
     rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", [0, 1, 2])]
+    # turned as the replay's camera is (one definition, fttpnn_pin.model.task_view)
+    ax.view_init(*task_view((0, 1, 2)).elevation_azimuth)
+    ax.set_aspect("equal")  # as the camera sees it: a metre is a metre along every axis
     # a pose task's x ends with its orientation: the path is the position's three columns
     ax.plot(*ref.xd[:, :3].T, color=PALETTE["desired"], ls="--", lw=1.2, label=LABELS["desired"])
     for key, run in runs.items():
@@ -36,7 +64,7 @@ def plot_path_3d(runs: Mapping[str, Run]) -> Figure:
     ax.plot(*ref.x[0, :3], "ko", ms=4, label="start $x(0)$")
     ax.set(xlabel=f"{rows[0]} [m]", ylabel=f"{rows[1]} [m]", zlabel=f"{rows[2]} [m]")
     ax.legend(fontsize=8, loc="upper left")
-    fig.suptitle(f"tip path over {ref.t[-1]:.3g} s (world axes)")
+    fig.suptitle(f"tip path over {ref.t[-1]:.3g} s (world axes; {task_view((0, 1, 2)).describe()})")
     return fig
 
 
@@ -53,7 +81,11 @@ def write_figures(runs: Mapping[str, Run], out: str | Path) -> list[Path]:
     rows = [_AXIS_NAMES[r] for r in ref.meta.get("workspace_rows", range(ref.x.shape[1]))]
     m = ref.x.shape[1]
     path = (
-        plot_path(runs, title=f"{name}: tip path in the world {rows[0]}-{rows[1]} plane")
+        plot_plane_path(
+            runs,
+            title=f"{name}: tip path in the world {rows[0]}-{rows[1]} plane, "
+            f"{task_view(_rows(ref)).describe()}",
+        )
         if m == 2
         else plot_path_3d(runs)
     )

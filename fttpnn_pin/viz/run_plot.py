@@ -7,8 +7,8 @@ from collections.abc import Callable
 from matplotlib.figure import Figure
 
 from ..sim.results import Run
-from .any_arm import plot_path_3d
-from .paper import plot_axis, plot_estimates, plot_path, plot_torque
+from .any_arm import plot_path_3d, plot_plane_path
+from .paper import plot_axis, plot_estimates, plot_torque
 from .studies import plot_errors
 
 __all__ = ["PLOT_KINDS", "plot_run"]
@@ -32,7 +32,7 @@ def plot_run(run: Run, kind: str = "axis", axis: int = 0) -> Figure:
     """
     runs = {run.controller: run}
     makers: dict[str, Callable[[], Figure]] = {
-        "path": lambda: plot_path(runs) if run.x.shape[1] == 2 else plot_path_3d(runs),
+        "path": lambda: plot_plane_path(runs) if run.x.shape[1] == 2 else plot_path_3d(runs),
         "axis": lambda: plot_axis(runs, axis, title=f"{run.controller}: x_{axis + 1}"),
         "torque": lambda: plot_torque(runs, title=f"{run.controller}: joint torques"),
         "estimates": lambda: plot_estimates(run),

@@ -8,8 +8,12 @@ Workspace points (rows ``arm.rows`` of world positions) are put back in 3-D with
 remaining world coordinate(s) at the first sample, so xd and the trail lie in the arm's
 plane. The funnel is the set of tip positions the bounds allow at the current target:
 xd - bound_hi < x < xd - bound_lo (a rectangle for a planar arm, a box for a 3-D one).
-The camera looks at the plane of motion head-on, up against gravity, with the arm's whole
-sweep (its visual geometry's bounding boxes), the trail and the desired path in view. Only
+The camera takes the view the path plot takes (:func:`fttpnn_pin.model.task_view`, one
+definition for both): a planar task head-on with world axis ``rows[0]`` to the right and
+``rows[1]`` up, seen from the side of their cross product (the SO-101's x-z slice from -y, the
+paper's arm from +z); a 3-D task from the front right, slightly above, world z upward. Its
+distance puts the arm's whole sweep (its visual geometry's bounding boxes), the trail and the
+desired path in view. Only
 the visuals the replay draws count: which mesh files it embeds is decided here, once
 (:mod:`fttpnn_pin.viz.replay.resources`).
 """
@@ -23,6 +27,7 @@ import pinocchio as pin
 
 from ...errors import ConfigError, RunFileError
 from ...model.arm import Arm
+from ...model.task_space import task_view
 from ...sim.results import Run
 from ...sim.setup import available_memory
 from .resources import ArmFiles, arm_files
@@ -136,21 +141,9 @@ def _frame_samples(t: np.ndarray, fps: float, speed: float) -> tuple[np.ndarray,
 
 
 def _camera(points: np.ndarray, arm: Arm) -> tuple[np.ndarray, float, np.ndarray]:
-    """Look at the plane of motion head-on, up against gravity, everything in view."""
-    rows = list(arm.rows)
-    up_hint = -arm.gravity
-    if arm.m == 2:
-        back = np.zeros(3)
-        back[next(i for i in range(3) if i not in rows)] = 1.0
-    else:  # a 3-D arm: an oblique view from the front right, slightly above
-        back = np.array([1.0, -0.8, 0.6])
-    up = up_hint - up_hint @ back / (back @ back) * back
-    if np.linalg.norm(up) < 1e-9 * max(1.0, float(np.linalg.norm(up_hint))):
-        up = np.eye(3)[rows[-1]]
-        up = up - up @ back / (back @ back) * back
-    back = back / np.linalg.norm(back)
-    up = up / np.linalg.norm(up)
-    basis = np.column_stack([np.cross(up, back), up, back])
+    """Look at the task as the path plot does (:func:`~fttpnn_pin.model.task_view`: a plane
+    head-on, x_1 to the right and x_2 up; a 3-D task obliquely, z up), everything in view."""
+    basis = task_view(arm.rows).basis  # columns: screen right, up, toward the viewer
     local = points @ basis
     lo, hi = local.min(axis=0), local.max(axis=0)
     center = basis @ ((lo + hi) / 2)
