@@ -19,7 +19,8 @@ def main() -> None:
     args = parser.parse_args()
 
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={args.duration}", *args.set])
-    print(f"{'controller':>10} {'settle [s]':>10} {'max|e| t>T [m]':>15} {'peak tau [N m]':>15}")
+    heads = ("controller", "settle [s]", "max |e_i| t>=T [m]", "peak |tau| [N m]")
+    print(" ".join(h.rjust(w) for h, w in zip(heads, (10, 10, 19, 16), strict=True)))
     for name in CONTROLLERS:
         try:
             s = simulate(scenario, name).summary()
@@ -29,7 +30,7 @@ def main() -> None:
         settle = "never" if s["settling_time"] is None else f"{s['settling_time']:.3f}"
         after = s["max_abs_error_after_T"]
         after_text = "-" if after is None else f"{after:.2e}"
-        print(f"{name:>10} {settle:>10} {after_text:>15} {s['peak_torque']:>15.4g}")
+        print(f"{name:>10} {settle:>10} {after_text:>19} {s['peak_torque']:>16.4g}")
 
 
 if __name__ == "__main__":

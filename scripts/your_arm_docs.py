@@ -17,6 +17,7 @@ import shutil
 from pathlib import Path
 
 from fttpnn_pin.cli import main as cli
+from fttpnn_pin.sim.metric_defs import any_limited, label
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "your-arm.md"
@@ -32,26 +33,39 @@ def _fmt(v: object) -> str:
     return f"{v:.3g}"
 
 
+COLUMNS = ("settling_time", "max_error_norm_after_T", "rms_error_after_T", "peak_torque_cmd",
+           "peak_torque", "funnel_violations", "estimate_errors_after_T")  # fmt: skip
+"""The table's summary keys; headers: :func:`fttpnn_pin.sim.metric_defs.label`."""
+
+
 def table(folder: Path) -> str:
-    """Markdown metrics table of the runs in ``folder`` (one sub-folder per controller)."""
-    rows = [
-        "| controller | settle into band [s] | max \\|e\\| after T [m] | RMS e after T [m] "
-        "| peak \\|τ\\| [N m] | funnel violations | rel. error of Ĥx, Ĉx, ĝx after T |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    band = None
-    for name in CONTROLLERS:
-        s = json.loads((folder / name / "summary.json").read_text())
-        band = s["band"]
-        est = s["estimate_errors_after_T"]
-        est_text = "-" if est is None else ", ".join(f"{est[k]:.2g}" for k in ("Hx", "Cx", "gx"))
-        rows.append(
-            f"| {name} | {_fmt(s['settling_time'])} | {_fmt(s['max_abs_error_after_T'])} "
-            f"| {_fmt(s['rms_error_after_T'])} | {_fmt(s['peak_torque'])} "
-            f"| {s['funnel_violations']} | {est_text} |"
-        )
+    """Markdown metrics table of the runs in ``folder`` (one sub-folder per controller);
+    ``saturated [%]`` after the applied peak when a run's actuator is limited."""
+    summaries = [json.loads((folder / n / "summary.json").read_text()) for n in CONTROLLERS]
+    keys = list(COLUMNS)
+    if any_limited(summaries):
+        keys.insert(keys.index("peak_torque") + 1, "saturated_fraction")
+    heads = [label("controller"), *(label(k) for k in keys)]
+    rows = ["| " + " | ".join(h.replace("|", "\\|") for h in heads) + " |",
+            "|" + "---|" * len(heads)]  # fmt: skip
+    for name, s in zip(CONTROLLERS, summaries, strict=True):
+        cells = [name]
+        for key in keys:
+            if key == "estimate_errors_after_T":
+                est = s[key]
+                cells.append(
+                    "-" if est is None else ", ".join(f"{est[k]:.2g}" for k in ("Hx", "Cx", "gx"))
+                )
+            elif key == "saturated_fraction":
+                cells.append(_fmt(100 * s[key]))
+            else:
+                cells.append(_fmt(s[key]))
+        rows.append("| " + " | ".join(cells) + " |")
     rows.append("")
-    rows.append(f"Band: {band} m (the paper's 0.03 scaled by s); 10 s runs at Ts = 0.05 ms.")
+    rows.append(
+        f"Band: {summaries[-1]['band']} m (the paper's 0.03 scaled by s); 10 s runs at "
+        "Ts = 0.05 ms. Definitions: [metrics.md](metrics.md)."
+    )
     return "\n".join(rows)
 
 

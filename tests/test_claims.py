@@ -25,6 +25,7 @@ def _summary(**changes: Any) -> dict[str, Any]:
         "diverged": None,
         "settling_time": 0.25,
         "max_abs_error_after_T": 1e-3,
+        "max_error_norm_after_T": 1.2e-3,
         "rms_error_after_T": 5e-4,
         "iae": 0.06,
         "funnel_violations": 0,
@@ -51,6 +52,7 @@ def _baseline(name: str, first: float | None, **changes: Any) -> dict[str, Any]:
         controller=name,
         settling_time=1.3,
         max_abs_error_after_T=0.05,
+        max_error_norm_after_T=0.06,
         rms_error_after_T=0.01,
         first_violation_time=first,
         funnel_violations=0 if first is None else 100,
@@ -84,6 +86,7 @@ def bad() -> dict[str, dict[str, Any]]:
     runs["fttpnn"] = _summary(
         settling_time=None,
         max_abs_error_after_T=0.08,
+        max_error_norm_after_T=0.09,
         rms_error_after_T=0.05,
         iae=0.06,
         funnel_violations=12,
@@ -128,7 +131,8 @@ def test_measured_text_carries_the_numbers() -> None:
     assert "0.76 s" in exceed.measured and "0.73 s" in exceed.measured
     assert f"{TORQUE_FACTOR:g} x steady RMS from t = 0.3 s" in torque.measured
     assert "Hx 5 %" in est.measured and "gx 2 %" in est.measured
-    assert "settling [s] [0.2, 0.25, 0.3] (monotone" in eta.measured
+    assert "settle [s] [0.2, 0.25, 0.3] (monotone" in eta.measured
+    assert "max ||e|| t>=T [m] [0.0012, 0.0012, 0.0012]" in eta.measured
 
 
 def test_mixed_results_are_partly() -> None:
@@ -249,6 +253,18 @@ def test_settling_threshold_is_strictly_below_T(settle: float, verdict: str) -> 
     runs = good()
     runs["fttpnn"]["settling_time"] = settle
     assert _verdict(runs, "Settling time") == verdict
+
+
+def test_accuracy_is_judged_by_the_norm_the_band_per_axis() -> None:
+    """'More accurately' compares max ||e|| (the tables' Euclidean max); the band of
+    Sec. 3.1 (2) bounds each axis: a norm above 0.03 with every axis below still holds."""
+    runs = good()
+    runs["fttpnn"]["max_error_norm_after_T"] = 0.07  # above the baselines' 0.06
+    runs["fttpnn"]["max_abs_error_after_T"] = 0.029  # below the band, below theirs
+    better = _verdict(runs, "FTTP-NN tracks faster")
+    assert better == "partly" and _verdict(runs, "Steady-state tracking error") == "holds"
+    text = next(c.measured for c in evaluate_claims(runs, ETA, TS) if c.claim.startswith("Set"))
+    assert text.startswith("into max_i |e_i| < 0.03 m")
 
 
 @pytest.mark.parametrize(

@@ -120,22 +120,68 @@ def test_urdf_tip_frame_and_gravity_options(tmp_path, capsys) -> None:
     assert "arm.gravity" in capsys.readouterr().err
 
 
-def test_compare_with_a_torque_limit_adds_the_variant_and_a_saturation_column(
-    tmp_path,
-) -> None:
+def _table(stdout: str) -> tuple[list[str], dict[str, dict[str, str]]]:
+    """(headers, controller -> header -> cell) of the table ``compare`` prints: the dashes
+    under the headers give each column's span (a header and a cell may hold single spaces)."""
+    lines = stdout.splitlines()
+    at = next(k for k, line in enumerate(lines) if line.startswith("-"))
+    spans, start = [], 0
+    for dashes in lines[at].split("  "):
+        spans.append((start, start + len(dashes)))
+        start += len(dashes) + 2
+    heads = [lines[at - 1][a:b].strip() for a, b in spans]
+    rows = {}
+    for line in lines[at + 1 :]:
+        if line.startswith(" ") or line[:1].isalpha():
+            cells = [line[a:b].strip() for a, b in spans]
+            rows[cells[0]] = dict(zip(heads, cells, strict=True))
+    return heads, rows
+
+
+def _compare(out, *sets: str) -> str:
     import subprocess
     import sys
 
+    args = [a for s in sets for a in ("--set", s)]
     result = subprocess.run(
-        [sys.executable, "-m", "fttpnn_pin", "compare", "--duration", "0.05", "--set",
-         "actuator.torque_limit=100", "--out", str(tmp_path / "out")],
+        [sys.executable, "-m", "fttpnn_pin", "compare", "--duration", "0.05", *args, "--out",
+         str(out)],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    lines = result.stdout.splitlines()
-    head = next(line for line in lines if line.lstrip().startswith("controller"))
-    assert "saturated [%]" in head.split("  peak tau [N m]  ")[1]
-    rows = {line.split()[0]: line.split() for line in lines if line.startswith(" ")}
-    assert "fttpnn_aw" in rows and (tmp_path / "out" / "fttpnn_aw" / "run.npz").is_file()
-    column = [c.strip() for c in head.split("  ") if c.strip()].index("saturated [%]")
-    assert float(rows["fttpnn"][column]) > 0 and float(rows["ctc"][column]) == 0.0
+    return result.stdout
+
+
+def test_compare_with_a_torque_limit_adds_the_variant_and_a_saturation_column(
+    tmp_path,
+) -> None:
+    out = tmp_path / "out"
+    heads, rows = _table(_compare(out, "actuator.torque_limit=100"))
+    at = heads.index("peak |tau| [N m]")
+    assert heads[at - 1] == "peak |tau_cmd| [N m]" and heads[at + 1] == "saturated [%]"
+    assert "fttpnn_aw" in rows and (out / "fttpnn_aw" / "run.npz").is_file()
+    assert float(rows["fttpnn"]["saturated [%]"]) > 0 and rows["ctc"]["saturated [%]"] == "0.0"
+    # the peaks are the run file's: commanded above the limit, applied at it
+    run = load_run(out / "fttpnn")
+    cmd, applied = np.abs(run.tau_cmd).max(), np.abs(run.tau).max()
+    assert cmd > applied == pytest.approx(100.0)
+    assert float(rows["fttpnn"]["peak |tau_cmd| [N m]"]) == pytest.approx(cmd, rel=5e-4)
+    assert float(rows["fttpnn"]["peak |tau| [N m]"]) == pytest.approx(applied, rel=5e-4)
+
+
+def test_a_limit_that_never_clips_still_shows_the_saturated_column(tmp_path) -> None:
+    """A limit is set, nothing saturates: the column says 0.0 (it is not left out), and the
+    commanded and applied peaks agree."""
+    heads, rows = _table(_compare(tmp_path / "out", "actuator.torque_limit=1e9"))
+    assert "saturated [%]" in heads and set(rows) == {"fttpnn", "pid", "robust", "ctc",
+                                                     "fttpnn_aw"}  # fmt: skip
+    for name, row in rows.items():
+        assert row["saturated [%]"] == "0.0", name
+        assert row["peak |tau_cmd| [N m]"] == row["peak |tau| [N m]"], name
+
+
+def test_without_an_actuator_limit_the_table_has_no_saturated_column(tmp_path) -> None:
+    heads, rows = _table(_compare(tmp_path / "out"))
+    assert "saturated [%]" not in heads and set(rows) == {"fttpnn", "pid", "robust", "ctc"}
+    assert {"peak |tau_cmd| [N m]", "peak |tau| [N m]", "max ||e|| t>=T [m]",
+            "RMS ||e|| t>=T [m]"} <= set(heads)  # fmt: skip

@@ -71,3 +71,70 @@ def test_summary_carries_feasibility_of_a_run_without_limits() -> None:
     assert s["chatter_hz"] == 0.0 and s["energy"] == 0.0
     assert s["torque_rate_peak"] == pytest.approx(1.0 / 0.01)  # 1 N m per 10 ms period
     assert s["feasible"] is True and s["infeasible"] == []
+
+
+def test_max_and_rms_of_the_error_norm_against_the_per_axis_max() -> None:
+    """e = (0.03, 0.04) at one sample after T: ||e|| = 0.05, max_i |e_i| = 0.04."""
+    e = np.zeros((101, 2))
+    e[70] = (0.03, -0.04)
+    e[10] = (0.036, 0.048)  # before T = 0.5 s: in the whole run's max only; ||.|| = 0.06
+    s = summarize(_run(e))
+    assert s["max_abs_error_after_T"] == pytest.approx(0.04)
+    assert s["max_error_norm_after_T"] == pytest.approx(0.05)
+    assert s["max_abs_error"] == pytest.approx(0.048)
+    assert s["max_error_norm"] == pytest.approx(0.06)
+    assert s["rms_error_after_T"] == pytest.approx(0.05 / np.sqrt(51))  # 51 samples t >= T
+    assert s["actuator_limits"] == []  # the synthetic run names no actuator
+
+
+def test_on_a_real_run_the_rms_is_below_the_max_of_the_same_norm() -> None:
+    """Both Euclidean, so RMS <= max over any window; the per-axis max is at most the norm's
+    and at least 1/sqrt(m) of it; the max is the run file's."""
+    from fttpnn_pin import apply_overrides, paper_scenario, simulate
+
+    sets = ["timing.duration=0.3", "actuator.torque_limit=1000"]
+    run = simulate(apply_overrides(paper_scenario(), sets), "fttpnn")
+    s = summarize(run, preset_time=0.1)
+    norm = np.linalg.norm(run.e, axis=1)
+    after = run.t >= 0.1
+    assert s["max_error_norm"] == pytest.approx(norm.max(), rel=1e-14)
+    assert s["max_error_norm_after_T"] == pytest.approx(norm[after].max(), rel=1e-14)
+    for window in ("", "_after_T"):
+        rms, top = s[f"rms_error{window}"], s[f"max_error_norm{window}"]
+        assert rms <= top
+        assert top / np.sqrt(2) <= s[f"max_abs_error{window}"] <= top
+    assert s["actuator_limits"] == ["torque_limit"]
+
+
+def test_a_pose_task_splits_the_norms_into_position_and_orientation() -> None:
+    n = 11
+    e = np.zeros((n, 6))
+    e[8, :3] = (0.01, 0.02, 0.02)  # ||.|| = 0.03
+    e[9, 3:] = (0.0, 0.3, 0.4)  # ||.|| = 0.5 rad
+    arrays = {k: np.zeros((n, 6)) for k in REQUIRED_ARRAYS}
+    arrays.update(t=np.arange(n) * 0.1, e=e, bound_lo=-np.ones((n, 6)), bound_hi=np.ones((n, 6)),
+                  tau=np.ones((n, 6)))  # fmt: skip
+    meta = {"controller": "x", "control_period": 0.1, "task": "pose",
+            "scenario": {"funnel": {"T": 0.5}, "actuator": {"rate_limit": 5.0}}}  # fmt: skip
+    s = summarize(Run(arrays, meta))
+    assert s["max_error_norm_after_T"] == pytest.approx(0.03)
+    assert s["max_abs_error_after_T"] == pytest.approx(0.02)
+    assert s["max_rot_error_norm_after_T"] == pytest.approx(0.5)
+    assert s["max_abs_rot_error_after_T"] == pytest.approx(0.4)
+    assert s["rms_rot_error_after_T"] == pytest.approx(0.5 / np.sqrt(6))
+    assert s["actuator_limits"] == ["rate_limit"]
+
+
+@pytest.mark.parametrize(
+    ("actuator", "listed"),
+    [
+        ({"torque_limit": "urdf", "armature": 0.1}, ["torque_limit"]),
+        ({"stall_torque": 2.0, "no_load_speed": 5.0}, ["stall_torque"]),
+        ({"bandwidth": 50.0, "rate_limit": 1e3}, ["rate_limit", "bandwidth"]),
+        ({"friction": 0.1, "viscous": 0.2, "armature": 0.1}, []),  # the plant, not the torque
+    ],
+)
+def test_actuator_limits_name_the_stages_that_can_change_the_torque(actuator, listed) -> None:
+    run = _run(np.zeros((11, 2)))
+    meta = {**run.meta, "scenario": {**run.meta["scenario"], "actuator": actuator}}
+    assert summarize(Run(run.arrays, meta))["actuator_limits"] == listed

@@ -17,6 +17,7 @@ from fttpnn_pin import paper as rep
 from fttpnn_pin.cli import main
 from fttpnn_pin.paper import compare_metrics, evaluate_claims
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
+from fttpnn_pin.sim.metric_defs import label
 from fttpnn_pin.study import BEGIN, END, Table, splice_generated, to_html, to_markdown
 from fttpnn_pin.study.execute import RunSpec, execute
 from fttpnn_pin.study.progress import RunProgress
@@ -115,7 +116,8 @@ def test_robustness_table_holds_the_summaries_numbers(
             assert row["status"].startswith("diverged at t = ")
             continue
         assert float(row["saturated [%]"]) == pytest.approx(100 * s["saturated_fraction"], rel=1e-3)
-        assert float(row["peak tau_cmd [N m]"]) == pytest.approx(s["peak_torque_cmd"], rel=1e-3)
+        assert float(row[label("peak_torque_cmd")]) == pytest.approx(s["peak_torque_cmd"], rel=1e-3)
+        assert float(row[label("peak_torque")]) == pytest.approx(s["peak_torque"], rel=1e-3)
         assert float(row["time outside funnel [s]"]) == pytest.approx(
             s["time_outside_funnel"], rel=1e-3, abs=1e-12
         )
@@ -141,9 +143,9 @@ def test_whole_arm_table_holds_the_summaries_numbers(
         if s["diverged"]:
             assert row["status"].startswith("diverged at t = ")
             continue
-        assert float(row["peak tau_cmd [N m]"]) == pytest.approx(s["peak_torque_cmd"], rel=1e-3)
+        assert float(row[label("peak_torque_cmd")]) == pytest.approx(s["peak_torque_cmd"], rel=1e-3)
         pose = "pose" in case.arm
-        assert (row["max|e_rot| t>=T [rad]"] != "-") == (pose and s["duration"] > 1.0)
+        assert (row[label("max_rot_error_norm_after_T")] != "-") == (pose and s["duration"] > 1.0)
         assert (row["null drift [rad]"] != "-") == (not pose)
 
 
@@ -160,9 +162,10 @@ def test_metrics_table_holds_the_summaries_numbers(serial: tuple[Path, str, Path
     assert set(rows) == set(summaries)
     columns = {
         "settle [s]": "settling_time",
-        "RMS e [m]": "rms_error",
+        label("rms_error"): "rms_error",
         "IAE [m s]": "iae",
-        "peak tau [N m]": "peak_torque",
+        label("peak_torque"): "peak_torque",
+        label("peak_torque_cmd"): "peak_torque_cmd",
         "violations": "funnel_violations",
     }
     checked = 0
@@ -179,7 +182,10 @@ def test_metrics_table_holds_the_summaries_numbers(serial: tuple[Path, str, Path
                 assert float(cell) == pytest.approx(value, rel=5e-4, abs=0), (name, header)
                 checked += 1
         tau1 = s["rms_torque_per_joint"][0]
-        assert float(row["RMS tau1 [N m]"]) == pytest.approx(tau1, rel=5e-4)
+        assert float(row["RMS tau_1 [N m]"]) == pytest.approx(tau1, rel=5e-4)
+        # the plan limits some runs' torque: the column is there for every row, 0 included
+        saturated = 100 * s["saturated_fraction"]
+        assert float(row["saturated [%]"]) == pytest.approx(saturated, rel=5e-4, abs=0)
     assert checked > 40
 
 

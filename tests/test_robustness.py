@@ -36,7 +36,9 @@ def test_every_case_is_one_valid_run() -> None:
 def _summary(outside: float, error: float | None, saturated: float) -> dict[str, Any]:
     return {
         "diverged": None, "settling_time": None, "max_abs_error_after_T": error,
-        "time_outside_funnel": outside, "peak_torque_cmd": 1e4, "saturated_fraction": saturated,
+        "max_error_norm_after_T": None if error is None else 1.25 * error,
+        "time_outside_funnel": outside, "peak_torque_cmd": 1e4, "peak_torque": 100.0,
+        "saturated_fraction": saturated,
         "velocity_limit_violations": 3, "worst_velocity_ratio": 2.5,
         "position_limit_violations": 0, "worst_position_excess": 0.0,
         "extra": {"estimate_growth": 12.0},
@@ -53,6 +55,8 @@ def test_the_table_reads_each_number_from_its_summary() -> None:
     assert rows[0]["status"] == "diverged at t = 0.5 s"
     assert rows[1]["time outside funnel [s]"] == "1.5"
     assert rows[1]["saturated [%]"] == "25"
+    assert rows[1]["max ||e|| t>=T [m]"] == "0.025"  # the Euclidean max, not the per-axis 0.02
+    assert rows[1]["peak |tau_cmd| [N m]"] == "1e+04" and rows[1]["peak |tau| [N m]"] == "100"
     assert rows[1]["joint limits exceeded"] == "speed x2.5"
     assert rows[1]["max |H_hat| / |H| [-]"] == "12"
 

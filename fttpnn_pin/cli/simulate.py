@@ -20,6 +20,7 @@ from ..scenario.core import Scenario, apply_overrides, load_scenario
 from ..scenario.resolve import arm_for
 from ..sim.engine import ENGINES
 from ..sim.loop import run_prepared
+from ..sim.metric_defs import any_limited, label
 from ..sim.metrics import scenario_divergence, summarize
 from ..sim.outcome import feasibility_text
 from ..sim.setup import check_memory, prepare
@@ -35,15 +36,15 @@ __all__ = [
     "scenario_from_args",
 ]
 
-_COLUMNS: tuple[tuple[str, str, str], ...] = (
-    ("settling_time", "settle [s]", "{:.4g}"),
-    ("max_abs_error_after_T", "max|e| t>T [m]", "{:.3e}"),
-    ("rms_error_after_T", "RMS e t>T [m]", "{:.3e}"),
-    ("iae", "IAE [m s]", "{:.3e}"),
-    ("peak_torque", "peak tau [N m]", "{:.4g}"),
-    ("funnel_violations", "violations", "{:d}"),
-    ("first_violation_time", "first viol. [s]", "{:.4g}"),
-)
+_FORMATS = {"settling_time": "{:.4g}", "iae": "{:.3e}", "peak_torque": "{:.4g}",
+            "peak_torque_cmd": "{:.4g}", "funnel_violations": "{:d}",
+            "first_violation_time": "{:.4g}", "saturated_fraction": "{:.1f}",
+            "nullspace_drift_max": "{:.3g}"}  # fmt: skip
+"""Each column's format; an error's: ``{:.3e}``."""
+_COLUMNS = ("settling_time", "max_error_norm_after_T", "rms_error_after_T", "iae",
+            "peak_torque_cmd", "peak_torque", "funnel_violations",
+            "first_violation_time")  # fmt: skip
+"""The summary keys of the table, in order (headers: :func:`~fttpnn_pin.sim.metric_defs.label`)."""
 
 
 def add_run_options(parser: argparse.ArgumentParser, command: str) -> None:
@@ -90,12 +91,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return apply_overrides(scenario, list(args.set)) if args.set else scenario
 
 
-_SATURATED = ("saturated_fraction", "saturated [%]", "{:.1f}")
-_ROTATION = (
-    ("max_abs_rot_error_after_T", "max|e_rot| t>T [rad]", "{:.3e}"),
-    ("rms_rot_error_after_T", "RMS e_rot t>T [rad]", "{:.3e}"),
-)
-_DRIFT = ("nullspace_drift_max", "null drift [rad]", "{:.3g}")
+_ROTATION = ("max_rot_error_norm_after_T", "rms_rot_error_after_T")
 
 
 def limit_warnings(summaries: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -131,21 +127,24 @@ def limit_warnings(summaries: Sequence[Mapping[str, Any]]) -> list[str]:
 def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
     """A plain-text table of summaries, one row per controller (a diverged run says where).
 
-    A ``saturated [%]`` column (the share of samples at which the actuator gave the plant
-    another torque than commanded) appears when some run saturated, the orientation error's
+    The errors are the Euclidean norm's max and RMS from T on, the torques the commanded and
+    the applied peaks (docs/metrics.md). A ``saturated [%]`` column (the share of samples at
+    which the actuator gave the plant another torque than commanded) appears whenever some
+    run's actuator can make the two differ (a torque or rate limit, an envelope, a lag:
+    :func:`~fttpnn_pin.sim.metric_defs.any_limited`), 0.0 included; the orientation error's
     columns for a pose task, the null-space drift for a redundant arm. The last column says
     whether a real arm could have performed the run (``yes``, ``no:`` and the reasons with
     their worst values, ``?`` for a summary that predates the verdict): a run can hold the
     funnel and still be one no arm could follow (:func:`fttpnn_pin.sim.metrics.feasibility`).
     """
-    columns = _COLUMNS
-    if any(s.get("saturated_fraction") for s in summaries):
-        columns = (*_COLUMNS[:5], _SATURATED, *_COLUMNS[5:])
+    columns: tuple[str, ...] = _COLUMNS
+    if any_limited(summaries):  # after the applied peak
+        columns = (*columns[:6], "saturated_fraction", *columns[6:])
     if any("max_abs_rot_error" in s for s in summaries):  # a pose task's orientation
         columns = (*columns[:3], *_ROTATION, *columns[3:])
     if any("nullspace_drift_max" in s for s in summaries):  # a redundant arm
-        columns = (*columns, _DRIFT)
-    head = ["controller", *(label for _, label, _ in columns), "feasible"]
+        columns = (*columns, "nullspace_drift_max")
+    head = ["controller", *(label(key) for key in columns), label("feasible")]
     rows: list[list[str]] = []
     notes: dict[int, str] = {}
     for s in summaries:
@@ -155,8 +154,8 @@ def format_table(summaries: Sequence[Mapping[str, Any]]) -> str:
             notes[len(rows)] = f"diverged at t = {d['time']:.4g} s ({d['reason']})"
             cells += [""] * (len(columns) + 1)
         else:
-            for key, _, fmt in columns:
-                v = s.get(key)
+            for key in columns:
+                v, fmt = s.get(key), _FORMATS.get(key, "{:.3e}")
                 if key == "saturated_fraction" and v is not None:
                     v = 100 * v
                 cells.append(

@@ -30,6 +30,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 from ..control.registry import COMPARED
+from ..sim.metric_defs import label
 from ..sim.metrics import BAND
 from ..study.measure import (
     TORQUE_FACTOR,
@@ -72,7 +73,8 @@ def _settle_claim(runs: Mapping[str, Summary | None]) -> Claim:
         if metric(main, "settling_time") < main["preset_time"]
         else "does not hold"
     )
-    return Claim(words, where, f"into |e| < {BAND:g} m: " + "; ".join(parts), verdict)
+    # the band is per axis, as the settling time (docs/metrics.md)
+    return Claim(words, where, f"into max_i |e_i| < {BAND:g} m: " + "; ".join(parts), verdict)
 
 
 def _steady_claim(given: Summary | None) -> Claim:
@@ -80,6 +82,8 @@ def _steady_claim(given: Summary | None) -> Claim:
     s = precheck(words, where, given)
     if isinstance(s, Claim):
         return s
+    # the band of (2) bounds each axis (the funnel's beta_inf is per axis): judged per axis,
+    # the Euclidean RMS beside it for scale
     m = s["max_abs_error_after_T"]
     text = f"max |e_i| over t >= T = {m:.3g} m; RMS ||e|| = {s['rms_error_after_T']:.3g} m"
     return Claim(words, where, text, combine_verdicts([m < BAND]))
@@ -112,17 +116,15 @@ def _better_claim(runs: Mapping[str, Summary | None]) -> Claim:
     where = "Sec. 4 (Figs. 3-5), Sec. 5"
     if isinstance(early := precheck(words, where, runs.get("fttpnn")), Claim):
         return early
-    keys = (
-        ("settling_time", "settling [s]"),
-        ("max_abs_error_after_T", "max |e| t >= T [m]"),
-        ("rms_error_after_T", "RMS e t >= T [m]"),
-    )
+    # accuracy as the tables measure it: the Euclidean norm's max and RMS (docs/metrics.md)
+    keys = ("settling_time", "max_error_norm_after_T", "rms_error_after_T")
     f = runs.get("fttpnn")
-    wins = [metric(f, k) < metric(runs.get(r), k) for k, _ in keys for r in ("pid", "robust")]
-    parts = [
-        f"{label}: " + ", ".join(f"{n} {format_number(metric(runs.get(n), k))}" for n in COMPARED)
-        for k, label in keys
-    ]
+    wins = [metric(f, k) < metric(runs.get(r), k) for k in keys for r in ("pid", "robust")]
+
+    def values(k: str) -> str:
+        return ", ".join(f"{n} {format_number(metric(runs.get(n), k))}" for n in COMPARED)
+
+    parts = [f"{label(k)}: {values(k)}" for k in keys]
     return Claim(words, where, "; ".join(parts), combine_verdicts(wins))
 
 

@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..sim.metric_defs import any_limited, label
 from ..sim.metrics import BAND
 from ..sim.outcome import feasibility_text
 from ..study.measure import Claim, Summary, status, usable
@@ -76,10 +77,12 @@ def scalar_metrics(summary: Summary) -> dict[str, float | None]:
     for key in (
         "settling_time",
         "max_abs_error_after_T",
+        "max_error_norm_after_T",
         "rms_error",
         "rms_error_after_T",
         "iae",
         "peak_torque",
+        "peak_torque_cmd",
     ):
         out[key] = summary.get(key)
     out["time_outside"] = summary["funnel_violations"] * summary["control_period"]
@@ -108,40 +111,56 @@ def compare_metrics(run: Summary, reference: Summary) -> dict[str, float]:
     return out
 
 
-_METRIC_COLUMNS: tuple[tuple[str, str], ...] = (
-    ("settling_time", "settle [s]"),
-    ("max_abs_error_after_T", "max|e| t>=T [m]"),
-    ("rms_error", "RMS e [m]"),
-    ("rms_error_after_T", "RMS e t>=T [m]"),
-    ("iae", "IAE [m s]"),
-    ("peak_torque", "peak tau [N m]"),
-    ("rms_torque_j1", "RMS tau1 [N m]"),
-    ("rms_torque_j2", "RMS tau2 [N m]"),
-    ("funnel_violations", "violations"),
-)
+_METRIC_COLUMNS = ("settling_time", "max_error_norm_after_T", "rms_error",
+                   "rms_error_after_T", "iae", "peak_torque_cmd", "peak_torque",
+                   "rms_torque_j1", "rms_torque_j2", "funnel_violations")  # fmt: skip
+"""The metrics table's columns: summary keys (``saturated_fraction`` joins after the applied
+peak when a row's actuator is limited) and :func:`scalar_metrics`' per-joint ones."""
+
+
+def _label(key: str) -> str:
+    """A column's header: :func:`~fttpnn_pin.sim.metric_defs.label`, a per-joint column's
+    with its joint's number (``rms_torque_j1``: ``RMS tau_1 [N m]``)."""
+    if key.startswith("rms_torque_j"):
+        return label("rms_torque_per_joint").replace("_j", "_" + key.removeprefix("rms_torque_j"))
+    if key == "time_outside":
+        return label("time_outside_funnel")
+    return label(key)
 
 
 def metrics_table(entries: Sequence[tuple[str, str, Summary | None]]) -> Table:
-    """Metrics of every run: rows of (run name, description, summary); the last column says
-    whether a real arm could have performed the run (:func:`fttpnn_pin.sim.metrics.feasibility`)."""
+    """Metrics of every run: rows of (run name, description, summary); the errors are the
+    Euclidean norm's (docs/metrics.md), the torques the commanded and the applied peaks,
+    ``saturated [%]`` when some row's actuator is limited (:func:`any_limited`); the last
+    column says whether a real arm could have performed the run
+    (:func:`fttpnn_pin.sim.metrics.feasibility`)."""
+    keys: tuple[str, ...] = _METRIC_COLUMNS
+    if any_limited(s for _, _, s in entries):
+        at = keys.index("peak_torque") + 1
+        keys = (*keys[:at], "saturated_fraction", *keys[at:])
     headers = (
-        "run", "what", "status", *(h for _, h in _METRIC_COLUMNS), "first viol. [s]", "feasible",
+        "run", "what", "status", *(_label(k) for k in keys), label("first_violation_time"),
+        label("feasible"),
     )  # fmt: skip
     rows = []
-    for name, label, s in entries:
+    for name, what, s in entries:
         if not usable(s):
-            rows.append((name, label, status(s), *("-" for _ in _METRIC_COLUMNS), "-", "-"))
+            rows.append((name, what, status(s), *("-" for _ in keys), "-", "-"))
             continue
-        flat = {**scalar_metrics(s), "funnel_violations": s["funnel_violations"]}
-        cells = [
-            fmt(flat.get(k), "never" if k == "settling_time" else "-") for k, _ in _METRIC_COLUMNS
-        ]
+        flat = {
+            **scalar_metrics(s),
+            "funnel_violations": s["funnel_violations"],
+            "saturated_fraction": 100 * s["saturated_fraction"],
+        }
+        cells = [fmt(flat.get(k), "never" if k == "settling_time" else "-") for k in keys]
         rows.append(
-            (name, label, "ok", *cells, fmt(s.get("first_violation_time")), feasibility_text(s))
+            (name, what, "ok", *cells, fmt(s.get("first_violation_time")), feasibility_text(s))
         )
     note = (
         f"settle: first instant after which max_i |e_i| < {BAND:g} m for the rest of the run; "
-        "t>=T: from the preset time T on; violations: samples with e outside (13); feasible: "
+        "||e||: the Euclidean norm of the error (docs/metrics.md); t>=T: from the preset time "
+        "T on; tau_cmd: the controller's command, tau: the torque applied after the actuator; "
+        "violations: samples with e outside (13); feasible: "
         "within the URDF's limits and no torque chatter (no: the reasons, worst values; "
         "?: a summary from before the verdict)."
     )
@@ -155,14 +174,14 @@ def period_table(
     metric with its relative change against the reference in parentheses."""
     keys = (
         "settling_time",
-        "max_abs_error_after_T",
+        "max_error_norm_after_T",
         "rms_error_after_T",
         "iae",
+        "peak_torque_cmd",
         "peak_torque",
         "time_outside",
     )
-    labels = {**dict(_METRIC_COLUMNS), "time_outside": "time outside funnel [s]"}
-    headers = ("run", "controller", "Ts [ms]", "substeps", "status", *(labels[k] for k in keys))
+    headers = ("run", "controller", "Ts [ms]", "substeps", "status", *(_label(k) for k in keys))
     rows = []
     for name, controller, ts, substeps, reference in cases:
         s, ref = summaries.get(name), summaries.get(reference)

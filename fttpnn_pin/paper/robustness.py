@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..control.registry import REGISTRY
+from ..sim.metric_defs import label
 from ..sim.outcome import feasibility_text
 from ..study.execute import RunSpec
 from ..study.measure import usable
@@ -129,9 +130,10 @@ def robustness_table(cases: Sequence[RobustCase], summaries: Mapping[str, Any]) 
     """One row per case: funnel held? settling, steady error, saturation, joint limits, and
     whether a real arm could have performed the run (a funnel that held is no verdict alone)."""
     headers = (
-        "model", "setting", "controller", "status", "settle [s]", "max|e| t>=T [m]",
-        "time outside funnel [s]", "peak tau_cmd [N m]", "saturated [%]",
-        "max |H_hat| / |H| [-]", "joint limits exceeded", "feasible",
+        "model", "setting", "controller", "status", label("settling_time"),
+        label("max_error_norm_after_T"), label("time_outside_funnel"), label("peak_torque_cmd"),
+        label("peak_torque"), label("saturated_fraction"), "max |H_hat| / |H| [-]",
+        "joint limits exceeded", label("feasible"),
     )  # fmt: skip
     rows = []
     for case in cases:
@@ -152,9 +154,10 @@ def robustness_table(cases: Sequence[RobustCase], summaries: Mapping[str, Any]) 
                 *head,
                 "ok",
                 fmt(s["settling_time"], "never"),
-                fmt(s["max_abs_error_after_T"]),
+                fmt(s["max_error_norm_after_T"]),
                 fmt(s["time_outside_funnel"]),
                 fmt(s["peak_torque_cmd"]),
+                fmt(s["peak_torque"]),
                 fmt(100 * s["saturated_fraction"]),
                 fmt(extra.get("estimate_growth")),
                 ", ".join(limits) or "no",
@@ -162,8 +165,10 @@ def robustness_table(cases: Sequence[RobustCase], summaries: Mapping[str, Any]) 
             )
         )
     note = (
-        "Every run 10 s, sampled at 20 kHz. time outside funnel: total time with some |e_i| "
-        "outside (13); 0 means the prescribed performance held. saturated: share of samples "
+        "Every run 10 s, sampled at 20 kHz. ||e||: the Euclidean norm of the error "
+        "(docs/metrics.md). time outside funnel: total time with some |e_i| "
+        "outside (13); 0 means the prescribed performance held. tau_cmd: the controller's "
+        "command, tau: the torque applied after the actuator; saturated: share of samples "
         "at which the plant got another torque than commanded. max |H_hat| / |H|: the largest "
         "Frobenius norm of the network's inertia estimate over the true one's (FTTP-NN only), "
         "how far the weights drift. Joint limits: the URDF's, monitored, not enforced. "

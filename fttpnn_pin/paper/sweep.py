@@ -14,6 +14,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from ..sim.metric_defs import label
 from ..study.measure import (
     Claim,
     Summary,
@@ -69,14 +70,14 @@ def sweep_claim(
         return Claim(words, where, "runs shorter than T", "not measured")
     parts, moved = [f"{symbol} = [{', '.join(f'{v:g}' for v, _ in stable)}]"], []
     # Speed: settling time; accuracy: IAE, whose window (the whole run) is the same for every
-    # member. max |e| after T is listed too, but its window moves with T.
-    for key, label, judged in (
-        ("settling_time", "settling [s]", True),
-        ("iae", "IAE [m s]", True),
-        ("max_abs_error_after_T", "max |e| t >= T [m]", False),
+    # member. max ||e|| after T is listed too, but its window moves with T.
+    for key, judged in (
+        ("settling_time", True),
+        ("iae", True),
+        ("max_error_norm_after_T", False),
     ):
         vals = [metric(s, key) for _, s in stable]
-        text = f"{label} [{', '.join(format_number(v) for v in vals)}]"
+        text = f"{label(key)} [{', '.join(format_number(v) for v in vals)}]"
         if judged:
             mono, spread = _trend(vals)
             moved.append(mono and spread >= SWEEP_SPREAD)

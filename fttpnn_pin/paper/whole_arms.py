@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..control.registry import REGISTRY
+from ..sim.metric_defs import label
 from ..sim.outcome import feasibility_text
 from ..study.execute import RunSpec
 from ..study.measure import usable
@@ -65,9 +66,10 @@ def whole_arm_table(cases: Sequence[WholeArmCase], summaries: Mapping[str, Any])
     """One row per case: the position and orientation errors after T, the funnel, the
     null-space drift, the torque against the URDF's effort, and the feasibility verdict."""
     headers = (
-        "arm and task", "controller", "status", "max|e| t>=T [m]", "max|e_rot| t>=T [rad]",
-        "time outside funnel [s]", "null drift [rad]", "peak tau_cmd [N m]",
-        "saturated [%]", "feasible",
+        "arm and task", "controller", "status", label("max_error_norm_after_T"),
+        label("max_rot_error_norm_after_T"), label("time_outside_funnel"),
+        label("nullspace_drift_max"), label("peak_torque_cmd"), label("peak_torque"),
+        label("saturated_fraction"), label("feasible"),
     )  # fmt: skip
     rows = []
     for case in cases:
@@ -81,21 +83,23 @@ def whole_arm_table(cases: Sequence[WholeArmCase], summaries: Mapping[str, Any])
             (
                 *head,
                 "ok",
-                fmt(s["max_abs_error_after_T"]),
-                fmt(s.get("max_abs_rot_error_after_T")),
+                fmt(s["max_error_norm_after_T"]),
+                fmt(s.get("max_rot_error_norm_after_T")),
                 fmt(s["time_outside_funnel"]),
                 fmt(s.get("nullspace_drift_max")),
                 fmt(s["peak_torque_cmd"]),
+                fmt(s["peak_torque"]),
                 fmt(100 * s["saturated_fraction"]),
                 feasibility_text(s),
             )
         )
     note = (
         "Every joint of the arm, the URDF's effort, velocity and position limits, the start on "
-        "the path (shipped scenarios ur5, ur5_pose, panda; docs/your-arm.md). max|e| covers "
-        "the position coordinates, max|e_rot| the orientation error |log3(R_d R^T)| per axis "
-        "(pose only); null drift: the largest |(I - J^+ J)(q - q_p)|, how far the joints the "
-        "task leaves free moved from the posture (n > m only). CTC uses the true model."
+        "the path (shipped scenarios ur5, ur5_pose, panda; docs/your-arm.md). max ||e||: the "
+        "Euclidean norm of the position coordinates' error, max ||e_rot||: of the orientation "
+        "error log3(R_d R^T) (pose only; docs/metrics.md); tau_cmd: the controller's command, "
+        "tau: the torque applied; null drift: the largest |(I - J^+ J)(q - q_p)|, how far the "
+        "joints the task leaves free moved from the posture (n > m only). CTC uses the true model."
     )
     return Table("Whole arms: every joint, redundancy and the pose task", headers,
                  tuple(rows), note)  # fmt: skip

@@ -22,6 +22,7 @@ from ..scenario.core import Scenario
 from .results import Run
 
 __all__ = [
+    "ACTUATOR_LIMITS",
     "BAND",
     "CHATTER_DEADBAND",
     "CHATTER_HZ_MAX",
@@ -71,11 +72,19 @@ class EstimateErrors(TypedDict):
     gx: float
 
 
+ACTUATOR_LIMITS = ("torque_limit", "rate_limit", "stall_torque", "bandwidth")
+"""The ``[actuator]`` keys that can make the applied torque differ from the command: the
+saturation, the rate limit, the speed-torque envelope and the lag (armature and friction
+change the plant, not the torque). A run with one of them set has a ``saturated [%]``
+column in every table, 0.0 included (docs/metrics.md)."""
+
+
 class LimitMetrics(TypedDict):
     """The limit part of :class:`RunSummary` (:func:`limit_metrics`)."""
 
     peak_torque_cmd: float
     saturated_fraction: float
+    actuator_limits: list[str]
     velocity_limit_violations: int
     worst_velocity_ratio: float | None
     position_limit_violations: int
@@ -122,6 +131,8 @@ class RotationMetrics(TypedDict):
 
     max_abs_rot_error: NotRequired[float]
     max_abs_rot_error_after_T: NotRequired[float | None]
+    max_rot_error_norm: NotRequired[float]
+    max_rot_error_norm_after_T: NotRequired[float | None]
     rms_rot_error: NotRequired[float]
     rms_rot_error_after_T: NotRequired[float | None]
 
@@ -148,6 +159,8 @@ class RunSummary(LimitMetrics, FeasibilityMetrics, RotationMetrics, NullspaceMet
     settling_time: float | None
     max_abs_error: float
     max_abs_error_after_T: float | None
+    max_error_norm: float
+    max_error_norm_after_T: float | None
     rms_error: float
     rms_error_after_T: float | None
     iae: float
@@ -187,11 +200,14 @@ def limit_metrics(run: Run) -> LimitMetrics:
 
     Returns:
         ``peak_torque_cmd`` [N m]; ``saturated_fraction``: of the instants at which the plant
-        got another torque than commanded [-]; ``velocity_limit_violations`` and
-        ``position_limit_violations``: instants with some joint past its URDF limit;
-        ``worst_velocity_ratio``: max |dq_i| / limit_i (None without limits); the
-        ``worst_position_excess`` past a limit [rad]; ``worst_torque_ratio``: the largest
-        commanded |tau_i| over the URDF effort limit (None without limits).
+        got another torque than commanded [-]; ``actuator_limits``: the keys of
+        :data:`ACTUATOR_LIMITS` the run's ``[actuator]`` sets (empty for the paper's ideal
+        actuator), which tell a table to show the saturated share even at 0;
+        ``velocity_limit_violations`` and ``position_limit_violations``: instants with some
+        joint past its URDF limit; ``worst_velocity_ratio``: max |dq_i| / limit_i (None
+        without limits); the ``worst_position_excess`` past a limit [rad];
+        ``worst_torque_ratio``: the largest commanded |tau_i| over the URDF effort limit
+        (None without limits).
     """
     n = run.q.shape[1]
     tau = run.tau
@@ -206,9 +222,11 @@ def limit_metrics(run: Run) -> LimitMetrics:
     velocity = velocity[finite_v]
     q = run.q[:, bounded]
     excess = np.maximum(q - upper[bounded], lower[bounded] - q)
+    actuator = (meta.get("scenario") or {}).get("actuator") or {}
     return LimitMetrics(
         peak_torque_cmd=float(np.abs(cmd).max()),
         saturated_fraction=0.0 if cmd is tau else float(np.mean(across(np.logical_or, cmd != tau))),
+        actuator_limits=[key for key in ACTUATOR_LIMITS if actuator.get(key) is not None],
         velocity_limit_violations=int(np.sum(across(np.logical_or, speed > velocity))),
         worst_velocity_ratio=float((speed / velocity).max()) if finite_v.any() else None,
         position_limit_violations=int(np.sum(across(np.logical_or, excess > 0))),
@@ -427,15 +445,18 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         preset_time: T [s]; default: the run's funnel T.
 
     Returns:
-        settling time into ``band`` [s] (None if never), max |e| after T [m], RMS of ||e||
-        over the run and after T [m], IAE = int sum_i |e_i| dt [m s], peak and RMS torque per
-        joint [N m], funnel violations (samples with e outside (13): count, first time [s],
-        and count x Ts [s], which does not depend on the period), the networks'
+        settling time into ``band`` [s] (None if never), max_i |e_i| (per axis, the funnel's
+        and the band's measure) and max ||e||_2 (Euclidean, beside the RMS) over the run and
+        after T [m], RMS of ||e|| over the run and after T [m], IAE = int sum_i |e_i| dt
+        [m s], peak and RMS torque per joint [N m], funnel violations (samples with e
+        outside (13): count, first time [s], and count x Ts [s], which does not depend on
+        the period), the networks'
         relative RMS estimate errors after T (FTTP-NN only), the limit metrics
         (:func:`limit_metrics`) and the feasibility verdict (:func:`feasibility`). A pose
         task's errors are split: the position metrics over its position coordinates [m],
-        the ``*_rot_*`` ones (|log3(R_d R^T)| per coordinate and the RMS of its norm) over
-        the orientation [rad]; the funnel counts both.
+        the ``*_rot_*`` ones (|log3(R_d R^T)| per coordinate, the max and the RMS of its
+        norm) over the orientation [rad]; the funnel counts both. Every key's formula, norm,
+        unit and window: :data:`fttpnn_pin.sim.metric_defs.METRIC_DEFS` (docs/metrics.md).
     """
     t, e_all, tau = run.t, run.e, run.tau
     pose = run.meta.get("task") == "pose"
@@ -467,6 +488,9 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         settling_time=settling_time(t, err_inf, band),
         max_abs_error=float(err_inf.max()),
         max_abs_error_after_T=float(err_inf[after].max()) if after.any() else None,
+        # the norm's max from the squares' max: sqrt is monotone, one sqrt instead of N
+        max_error_norm=float(np.sqrt(norm2.max())),
+        max_error_norm_after_T=float(np.sqrt(norm2[after].max())) if after.any() else None,
         rms_error=float(np.sqrt(norm2.mean())),
         rms_error_after_T=float(np.sqrt(norm2[after].mean())) if after.any() else None,
         iae=float(np.sum(np.abs(e[:-1])) * ts),
@@ -486,12 +510,15 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
 
 
 def _rotation_metrics(e_rot: np.ndarray, after: np.ndarray) -> RotationMetrics:
-    """The orientation error's max |.| and RMS of its norm [rad], over the run and after T."""
+    """The orientation error's max |e_rot,i|, max of its norm and RMS of its norm [rad],
+    over the run and after T."""
     err_inf = across(np.maximum, np.abs(e_rot))
     norm2 = across(np.add, e_rot**2)
     return RotationMetrics(
         max_abs_rot_error=float(err_inf.max()),
         max_abs_rot_error_after_T=float(err_inf[after].max()) if after.any() else None,
+        max_rot_error_norm=float(np.sqrt(norm2.max())),
+        max_rot_error_norm_after_T=float(np.sqrt(norm2[after].max())) if after.any() else None,
         rms_rot_error=float(np.sqrt(norm2.mean())),
         rms_rot_error_after_T=float(np.sqrt(norm2[after].mean())) if after.any() else None,
     )

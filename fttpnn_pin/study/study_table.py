@@ -25,6 +25,8 @@ METRICS = (
     "settling_time",
     "max_abs_error",
     "max_abs_error_after_T",
+    "max_error_norm",
+    "max_error_norm_after_T",
     "rms_error",
     "rms_error_after_T",
     "iae",
@@ -42,7 +44,7 @@ METRICS = (
     "torque_rate_peak",
     "energy",
 )
-"""The summary's numbers in every row."""
+"""The summary's numbers in every row (each one's definition: docs/metrics.md)."""
 
 
 def _cell(value: Any) -> str:

@@ -67,7 +67,7 @@ def plot_saturation(cases: Sequence[RobustCase], summaries: Mapping[str, Any]) -
             a_err.plot(gone, [1.0] * len(gone), "x", color=PALETTE[controller], ms=9)
     a_out.set(xscale="log", xlabel="torque limit [N m]", ylabel="time outside (13) [s]",
               title="time outside the funnel (0: it held)")  # fmt: skip
-    a_err.set(xscale="log", xlabel="torque limit [N m]", ylabel="max |e| after T [m]",
+    a_err.set(xscale="log", xlabel="torque limit [N m]", ylabel="max |e_i| after T [m]",
               title="error after T (x at 1 m: diverged)")  # fmt: skip
     _log_or_note(a_err, errors, "no run reached T")
     a_sat.set(xscale="log", xlabel="torque limit [N m]", ylabel="saturated samples [%]",
@@ -102,7 +102,7 @@ def plot_faults(
         ax.axhline(bound, color=PALETTE["funnel"], ls="--", lw=1, label="final funnel width")
         ax.legend(fontsize=8)
     ax.set_xticks(x, names, rotation=70, ha="right", fontsize=7)
-    ax.set(ylabel="max |e| after T [m]")
+    ax.set(ylabel="max |e_i| after T [m]")
     _log_or_note(ax, heights, "no run reached T")
     fig.suptitle("Figure 14 (beyond the paper): sensor noise, encoder, delay, plant mass error "
                  "and disturbances on the paper's arm")  # fmt: skip

@@ -90,7 +90,7 @@ def plot_distributions(
     axes = fig.subplots(1, 2)
     controllers = list(dict.fromkeys(r.controller for r in runs))
     for ax, key, label in (
-        (axes[0], "max_abs_error_after_T", "max |e| after T [m]"),
+        (axes[0], "max_abs_error_after_T", "max |e_i| after T [m]"),
         (axes[1], "peak_torque_cmd", "peak commanded torque [N m]"),
     ):
         data, names = [], []
