@@ -169,3 +169,20 @@ def test_the_view_is_right_handed_and_draws_x1_right_x2_up(rows: tuple[int, ...]
         assert np.allclose(view.up, np.eye(3)[rows[1]])
     else:  # oblique, world z upward on screen
         assert view.up[2] > 0.8 and view.toward[2] > 0
+
+
+@pytest.mark.parametrize("argv", [[], SO101_SLICE, PANDA_POSE], ids=["paper", "so101", "pose"])
+def test_scale_and_validate_say_the_same(
+    capfd: pytest.CaptureFixture[str], argv: list[str]
+) -> None:
+    """One source: scale's header and stderr carry validate's task clause, tip and view."""
+    report, lines = validate(capfd, *argv, *([] if argv else ["--params", "paper"]))
+    assert main(["scale", *argv, "--no-check"]) == 0
+    out, err = capfd.readouterr()
+    comments = [line.removeprefix("# ") for line in out.splitlines() if line.startswith("# ")]
+    task = next(line for line in comments if line.startswith("Task: "))
+    what = task.split("): ", 1)[1].removesuffix(".")
+    assert header(lines, "task").startswith(f"{report['task']}: {what}")
+    assert f"Tip frame: {header(lines, 'tip frame')}." in comments
+    assert f"View (path plot and replay): {header(lines, 'view').split(': ', 1)[1]}." in comments
+    assert f", {what}, of tip frame {report['tip_frame']} " in err
