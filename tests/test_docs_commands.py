@@ -11,7 +11,10 @@ the reasons for a runner of our own (not sybil, not pytest-examples) are in
 ``tests/docs_runner.py``.
 
 Commands too long for every CI run are in ``NOT_RUN`` with the reason and the test that runs
-them in miniature; ``FTTPNN_DOCS_ALL=1`` runs them too. Commands of more than a few seconds
+them in miniature; ``FTTPNN_DOCS_ALL=1`` runs them too (the reproductions and the so101 study),
+but for those in ``NEVER`` (installs, this suite). A few ``compare`` lines run shorter in CI
+(``CI_VARIANT``, with the reason). A command another one of its block needs is run as that
+one's step, and skipped on its own. Commands of more than a few seconds
 are marked ``slow`` (which CI runs). The inline mentions (`` `fttpnn-pin ... --opt` ``) and
 synopses are checked against the command-line parser; prose may not state a command's exit
 code outside a checked block (``GENERAL_EXIT_RULES`` lists the rules stated in prose and the
@@ -70,6 +73,10 @@ SLOW = (
     "scale --urdf",
     "replay results/simulate/run.npz",
 )
+# never run, not even with FTTPNN_DOCS_ALL=1: they install into an environment (the scratch
+# folder's .venv is the repository's own, symlinked), are this suite itself, or wait for
+# other hosts (a Dask scheduler)
+NEVER = ("pip install", "apt-get", "pytest -m browser", "dask ")
 ALL = os.environ.get("FTTPNN_DOCS_ALL") == "1"
 TIMEOUT = 900
 
@@ -153,7 +160,7 @@ def _check(command: dr.Command, done: subprocess.CompletedProcess[str], folder: 
 @pytest.mark.parametrize("command", _params())
 def test_documented_command(command: dr.Command, tmp_path: Path) -> None:
     why = _not_run(command)
-    if why and not ALL:
+    if why and (not ALL or any(n in command.text for n in NEVER)):
         pytest.skip(f"not run by default (FTTPNN_DOCS_ALL=1 runs it): {why}")
     if (later := _checked_in(command)) and not ALL:
         pytest.skip(f"run as a step of {later}, which checks its exit code and output")
@@ -171,7 +178,7 @@ def test_documented_command(command: dr.Command, tmp_path: Path) -> None:
 def test_the_exceptions_name_documented_commands() -> None:
     """Each NOT_RUN, CI_VARIANT and SLOW entry still matches a command of the pages."""
     texts = [t for c in COMMANDS for t in (c.text, *c.before)]
-    for key in (*NOT_RUN, *CI_VARIANT, *SLOW):
+    for key in (*NOT_RUN, *CI_VARIANT, *SLOW, *NEVER):
         assert any(key in t for t in texts), f"{key!r} matches no documented command"
 
 
