@@ -62,6 +62,8 @@ def test_local_processes_give_the_same_table_and_files(spec, reference, tmp_path
 def test_a_dask_cluster_gives_the_same_table_and_files(spec, reference, tmp_path) -> None:
     executor = DaskExecutor("local:2")
     assert "LocalCluster of 2 worker processes" in executor.description
+    assert executor.client is None  # the cluster starts when there is a run to run
+    executor.start()
     workers = executor.client.scheduler_info()["workers"]
     assert len(workers) == 2 and all("127.0.0.1" in w for w in workers)
     assert _run(spec, tmp_path / "out", executor) == reference
@@ -164,12 +166,46 @@ def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, mon
         assert mine == (tmp_path / "here" / task.id / "summary.json").read_bytes()
 
 
-def test_a_pool_is_warm_before_its_first_run_and_closes_its_workers() -> None:
+def test_a_pool_starts_its_workers_for_runs_and_closes_them() -> None:
+    """Made, or run with nothing to run, a pool has no worker; started, it has them all (the
+    runner starts it once it knows a run is to be run: they are warm for its first run)."""
     pool = LocalPool(2)
+    pool.run([], lambda record: None)
+    assert pool._workers == []
+    pool.start()
     workers = [w.process for w in pool._workers]
     assert len(workers) == 2 and all(p.is_alive() for p in workers)
+    pool.start()  # started already: the same workers
+    assert [w.process for w in pool._workers] == workers
     pool.close()
     assert not any(p.is_alive() for p in workers)
+
+
+@pytest.mark.parametrize("option", ["--jobs 2", "--dask local:2"])
+def test_a_rerun_with_nothing_to_run_starts_no_pool_or_cluster(
+    spec, reference, tmp_path, monkeypatch, option: str
+) -> None:
+    """Issue 22: a finished study rerun with --dask local:2 started a cluster (5.2 s against
+    3.2 s). Now no worker is spawned and ``distributed`` is not even imported."""
+    from fttpnn_pin.study.executors import make_executor
+
+    out = tmp_path / "out"
+    _run(spec, out, InProcess())
+
+    def spawned(self: LocalPool) -> None:
+        raise AssertionError("a pool worker was started")
+
+    monkeypatch.setattr(LocalPool, "_spawn", spawned)
+    monkeypatch.setitem(sys.modules, "distributed", None)  # any import of it fails
+    executor = make_executor(2, None) if option == "--jobs 2" else make_executor(1, "local:2")
+    stream = io.StringIO()
+    try:
+        outcome = run_study(spec, out, executor, stream=stream)
+    finally:
+        executor.close()
+    assert (outcome["ran"], outcome["skipped"]) == (0, 8)
+    assert f"8 runs, 8 finished earlier, 0 to run on {executor.description}" in stream.getvalue()
+    assert without_wall_time((out / "results.csv").read_text()) == reference[0]
 
 
 def test_a_worker_is_forked_only_from_a_command_with_one_thread() -> None:

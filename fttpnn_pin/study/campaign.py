@@ -385,7 +385,7 @@ def run_runs(
     Args:
         runs: the plan, in its order (the progress and the returned ids follow it).
         runs_dir: where each run's folder goes (absolute: a Dask worker may run elsewhere).
-        executor: where the runs execute.
+        executor: where the runs execute (started here, and only when a run is to be run).
         title: the head of the announcement line (``study NAME``, ``reproduce``).
         stream: progress.
         keep: whether a run keeps its ``run.npz``.
@@ -434,6 +434,8 @@ def run_runs(
         + (f"; {out.redone} redone ({_why(out.reasons)})" if out.redone else ""),
         file=stream, flush=True,
     )  # fmt: skip
+    if todo:  # the workers start while the tasks are made; none for a plan with nothing to run
+        executor.start()
     by_id = {r.id: r for r in runs}
     progress = RunProgress(len(runs), stream, done=len(runs) - len(todo))
 
@@ -575,7 +577,7 @@ def run_study(
     Args:
         spec: the checked study (:func:`fttpnn_pin.study.study_file.load_study`).
         out: the results folder (refused before anything runs if it is not the package's).
-        executor: where the runs execute.
+        executor: where the runs execute (started here, and only when a run is to be run).
         keep_runs: also keep every run's ``run.npz``.
         stream: progress (default: stderr at call time).
         runs: ``expand(spec)``, when the caller has it already (a large plan expands once).

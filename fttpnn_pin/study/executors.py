@@ -7,13 +7,18 @@ is a run the package refuses (its message is recorded). Executors only decide wh
 :func:`run_task` runs and retry a run whose worker died:
 
 - :class:`InProcess` (``--jobs 1``);
-- :class:`LocalPool` (``--jobs N``): ``N`` worker processes, started when the pool is made
-  (forked from the command, the package imported already; spawned where fork is unsafe:
-  :func:`start_method`) and kept warm for every run of the command; each is sent its runs
+- :class:`LocalPool` (``--jobs N``): ``N`` worker processes, started when there is a run to
+  run (forked from the command, the package imported already; spawned where fork is unsafe:
+  :func:`start_method`) and kept warm for every later run of the command; each is sent its runs
   in chunks (:func:`chunks`) and streams back one record per run; a worker that dies loses
   only the run it was running, and is replaced;
 - :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): the tasks go to a
-  Dask scheduler, which reschedules the task of a worker that dies.
+  Dask scheduler, which reschedules the task of a worker that dies; a ``local:N`` cluster
+  (and ``distributed`` itself) is started only when there is a run to run.
+
+No executor starts anything for a plan whose runs are all finished: a rerun of a finished
+study takes as long with ``--jobs 2`` or ``--dask local:2`` as in this process
+(:meth:`LocalPool.start`, :meth:`DaskExecutor.start`, called by the runner once it knows).
 
 In each worker, :func:`fttpnn_pin.sim.setup.prepare` keeps what depends only on a
 scenario's sections (the arm, the reference, a passed path check), so a study's runs of one
@@ -377,6 +382,9 @@ class InProcess:
 
     description = "this process"
 
+    def start(self) -> None:
+        """Nothing to start."""
+
     def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
         """Run ``tasks``, calling ``on_done`` with each record."""
         for task in tasks:
@@ -387,7 +395,8 @@ class InProcess:
 
 
 class LocalPool:
-    """``jobs`` worker processes, started here and kept for every :meth:`run` until
+    """``jobs`` worker processes, started by :meth:`start` (or the first :meth:`run` with
+    runs to run: a pool with nothing to do starts none) and kept for every :meth:`run` until
     :meth:`close`.
 
     Each worker starts as :func:`start_method` says (a spawned one imports the package and
@@ -406,11 +415,16 @@ class LocalPool:
         self.jobs = jobs
         self.description = f"{jobs} local processes"
         self._workers: list[_Worker] = []
+
+    def start(self) -> None:
+        """Start the workers the pool lacks (all of them at first; none when they run): the
+        runner calls it once it knows a run is to be run, so that spawned workers import the
+        package while it prepares the runs."""
         try:
-            for _ in range(jobs):
+            while len(self._workers) < self.jobs:
                 self._workers.append(self._spawn())
         except BaseException:
-            self.close()
+            self._stop(at_once=True)
             raise
 
     def _spawn(self) -> _Worker:
@@ -431,11 +445,12 @@ class LocalPool:
         Raises:
             RunError: a run raised an error that is not the package's (its traceback).
         """
+        if not tasks:  # nothing to run: no worker is started for it
+            return
+        self.start()  # after close: a pool made anew
         queue = deque(chunks(tasks, self.jobs))
         deaths: dict[str, int] = {}
         try:
-            while len(self._workers) < self.jobs:  # after close: a pool made anew
-                self._workers.append(self._spawn())
             while queue or any(w.sent for w in self._workers):
                 for worker in list(self._workers):
                     if queue and not worker.sent:
@@ -531,30 +546,50 @@ class DaskExecutor:
     """
 
     def __init__(self, address: str) -> None:
+        check_workers(1, address)
+        self.address = address
+        self.local = address.startswith("local:")
+        self.cluster: Any = None
+        self.client: Any = None
+        if self.local:  # started by start(): not for a plan with nothing to run
+            count = address.partition(":")[2]
+            self.description = f"a Dask LocalCluster of {count} worker processes"
+        else:  # connected now: a wrong address is said before anything runs
+            self.start()
+
+    def start(self) -> None:
+        """Start the ``local:N`` cluster (importing ``distributed``: about a second) and its
+        client, or connect to the scheduler; nothing when the client is there.
+
+        Raises:
+            ConfigError: no scheduler answers at the address.
+        """
+        if self.client is not None:
+            return
         from distributed import Client, LocalCluster
 
-        self.cluster = None
-        check_workers(1, address)
-        if address.startswith("local:"):
-            count = address.partition(":")[2]
+        if self.local:
             self.cluster = LocalCluster(
-                n_workers=int(count), threads_per_worker=1, processes=True,
-                dashboard_address=None, host="127.0.0.1",
+                n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
+                processes=True, dashboard_address=None, host="127.0.0.1",
             )  # fmt: skip
             self.client = Client(self.cluster)
             self.client.register_plugin(_die_with_command(os.getpid()))
-            self.description = f"a Dask LocalCluster of {count} worker processes"
-        else:
-            try:
-                self.client = Client(address, timeout="10s")
-            except (OSError, TimeoutError) as exc:
-                raise ConfigError(f"--dask {address}: no Dask scheduler answers there ({exc})",
-                                  key="dask") from None  # fmt: skip
-            workers = len(self.client.scheduler_info().get("workers", {}))
-            self.description = f"the Dask scheduler at {address} ({workers} workers)"
+            return
+        try:
+            self.client = Client(self.address, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--dask {self.address}: no Dask scheduler answers there ({exc})",
+                              key="dask") from None  # fmt: skip
+        workers = len(self.client.scheduler_info().get("workers", {}))
+        self.description = f"the Dask scheduler at {self.address} ({workers} workers)"
 
     def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
-        """Submit every task; call ``on_done`` with each record as it finishes."""
+        """Submit every task; call ``on_done`` with each record as it finishes (nothing is
+        started for no task)."""
+        if not tasks:
+            return
+        self.start()
         from distributed import as_completed
 
         by_key = {}
@@ -571,10 +606,12 @@ class DaskExecutor:
                 on_done(_failed(task, f"the Dask task failed: {future.exception()!r}"))
 
     def close(self) -> None:
-        """Close the client (and the local cluster it started)."""
-        self.client.close()
+        """Close the client (and the local cluster it started), if there is one."""
+        if self.client is not None:
+            self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        self.client = self.cluster = None
 
 
 def _die_with_command(parent: int) -> Any:
