@@ -40,8 +40,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, TextIO, TypeVar
 
+import numpy as np
+
 from .._version import __version__
-from ..errors import ConfigError
+from ..errors import ConfigError, FttpnnError
 from ..files import (
     KINDS,
     MARKER,
@@ -54,12 +56,12 @@ from ..files import (
     replace_folder,
     write_marker,
 )
-from ..scenario.core import Scenario, scenario_to_dict
+from ..scenario.core import Scenario, scenario_from_dict, scenario_to_dict
 from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
 from ..values import type_hints
 from .executors import DaskExecutor, InProcess, LocalPool, Task
-from .expand import StudyRun, estimate_wall, expand, total_steps
+from .expand import StudyRun, estimate_wall, expand, scenario_hash, total_steps
 from .progress import RunProgress
 from .render import Table, to_markdown
 from .study_file import StudySpec
@@ -213,10 +215,13 @@ def finished_summary(
     return (None, problem) if problem else (summary, None)
 
 
-def run_file_problem(path: Path) -> str | None:
-    """Why ``path`` is not a kept run's ``run.npz``, or None when it may be one: it must be a
-    regular file whose zip directory reads (a truncated or overwritten file does not); its
-    arrays are read only when drawn (:func:`fttpnn_pin.sim.results.load_run` checks them)."""
+def run_file_problem(path: Path, run: PlannedRun | None = None) -> str | None:
+    """Why ``path`` is not a kept run's ``run.npz`` (``run``'s, when given), or None when it
+    may be one: it must be a regular file whose zip directory reads (a truncated or
+    overwritten file does not); with ``run``, its meta must name ``run``'s controller and
+    hold a scenario of ``run``'s scenario hash (another run's file beside this run's summary
+    is redone, as a foreign summary is). Its arrays are read only when drawn
+    (:func:`fttpnn_pin.sim.results.load_run` checks them)."""
     import zipfile
 
     if path.is_symlink() or not path.is_file():
@@ -225,8 +230,27 @@ def run_file_problem(path: Path) -> str | None:
         with zipfile.ZipFile(path) as archive:
             if not archive.namelist():
                 return "run.npz holds no array"
-    except (OSError, zipfile.BadZipFile) as exc:
+            if run is None:
+                return None
+            with archive.open("meta.npy") as member:  # a few kB: the arrays stay unread
+                meta = json.loads(str(np.lib.format.read_array(member, allow_pickle=False)))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
         return f"run.npz unreadable ({type(exc).__name__})"
+    return None if run is None else _run_file_owner(meta, run)
+
+
+def _run_file_owner(meta: Any, run: PlannedRun) -> str | None:
+    """Why a run file's meta is not ``run``'s (its controller and its scenario's hash)."""
+    if not isinstance(meta, dict):
+        return "run.npz holds no meta"
+    if meta.get("controller") != run.controller:
+        return f"run.npz is of controller {meta.get('controller')!r}, not {run.controller!r}"
+    try:
+        digits = scenario_hash(scenario_from_dict(meta["scenario"]))
+    except (KeyError, TypeError, ValueError, FttpnnError):
+        return "run.npz holds no scenario that reads"
+    if digits != run.scenario_hash:
+        return f"run.npz is another run's (scenario hash {digits}, not {run.scenario_hash})"
     return None
 
 
@@ -408,7 +432,7 @@ def run_runs(
         if found is not None and redo_failed and found.get("failed"):
             return None, f"failed: {found['failed']}"
         if found is not None and keep(run) and row_status(found) == "ok":
-            problem = run_file_problem(folder / "run.npz")
+            problem = run_file_problem(folder / "run.npz", run)
             found = None if problem else found
         return found, problem
 
@@ -473,7 +497,7 @@ def _why(reasons: Mapping[str, str]) -> str:
     )
     kinds += ["failed"] if any(r.startswith("failed") for r in reasons.values()) else []
     kinds += (
-        ["run.npz missing or damaged"]
+        ["run.npz missing, damaged or another run's"]
         if any(r.startswith(("no run.npz", "run.npz")) for r in reasons.values())
         else []
     )
