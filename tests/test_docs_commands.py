@@ -160,7 +160,9 @@ def _check(command: dr.Command, done: subprocess.CompletedProcess[str], folder: 
 @pytest.mark.parametrize("command", _params())
 def test_documented_command(command: dr.Command, tmp_path: Path) -> None:
     why = _not_run(command)
-    if why and (not ALL or any(n in command.text for n in NEVER)):
+    if why and any(n in command.text for n in NEVER):
+        pytest.skip(f"never run here: {why}")
+    if why and not ALL:
         pytest.skip(f"not run by default (FTTPNN_DOCS_ALL=1 runs it): {why}")
     if (later := _checked_in(command)) and not ALL:
         pytest.skip(f"run as a step of {later}, which checks its exit code and output")
