@@ -89,7 +89,7 @@ class Measurement:
         x: task coordinates at q [m, rad], (m,) (a pose's orientation as log3(R)).
         dx: their rates J dq [m/s, rad/s], (m,).
         J: task Jacobian [m/rad, -], (m, n).
-        Jdot: its time variation, (m, n).
+        Jdot: its time variation, (m, n); also :attr:`dJ`.
         xd, dxd, ddxd: the reference, (m,) each.
         beta, beta_dot: the funnel's beta (12) and its rate per coordinate, (m,) each.
         e: the task error (x_d - x; a pose's orientation rows log3(R_d R^T)), (m,).
@@ -110,6 +110,11 @@ class Measurement:
     beta_dot: np.ndarray
     e: np.ndarray
     de: np.ndarray
+
+    @property
+    def dJ(self) -> np.ndarray:
+        """:attr:`Jdot` under the name a plugin controller reads (docs/your-controller.md)."""
+        return self.Jdot
 
 
 class Controller(Protocol):

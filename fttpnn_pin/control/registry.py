@@ -3,6 +3,13 @@
 Simulation (which class to build), the command line (``--controller`` choices, the order
 ``compare`` runs them in), the reproduction (its runs and their labels), the figures (colour
 and legend) and the claims (which controllers the paper compares) all read this table.
+
+Plugins (docs/your-controller.md) join it: :func:`register_controller` adds one from a
+notebook or script, and an installed distribution's entry point in the group
+:data:`ENTRY_POINT_GROUP` (``mypd = "mypkg:WorkspacePD"``) is found by name. Entry points
+are read only when a name is not built in (:func:`controller_info`) or when every
+controller is listed (:func:`known_controllers`, :func:`plugin_names`): a run of a built-in
+controller never scans the installed distributions.
 """
 
 from __future__ import annotations
@@ -19,16 +26,25 @@ from .base import Controller
 from .baselines import ComputedTorqueController, PidController, RobustController
 from .fttpnn import FttpnnController
 from .funnel import Funnel
+from .plugins import PluginAdapter, PluginError, PluginSource, plugin_colour
 
 __all__ = [
     "COMPARED",
     "CONTROLLERS",
+    "ENTRY_POINT_GROUP",
     "PAPER_CONTROLLERS",
     "REGISTRY",
     "ControllerInfo",
     "build_controller",
+    "controller_identity",
     "controller_info",
+    "known_controllers",
+    "plugin_names",
+    "register_controller",
 ]
+
+ENTRY_POINT_GROUP = "fttpnn_pin.controllers"
+"""The entry-point group an installed plugin declares its controller in."""
 
 Factory = Callable[[Any, Funnel, Arm, np.ndarray], Controller]
 
@@ -49,6 +65,8 @@ class ControllerInfo:
             a designer knows the motors' ratings).
         section: the scenario section holding its gains.
         estimates: whether it has networks whose estimates a run logs.
+        plugin: where a plugin comes from (None: built in); its section is
+            ``controllers`` and ``make`` takes the scenario's controller tables.
     """
 
     name: str
@@ -59,6 +77,7 @@ class ControllerInfo:
     make: Factory
     section: str
     estimates: bool = False
+    plugin: PluginSource | None = None
 
 
 REGISTRY: dict[str, ControllerInfo] = {
@@ -124,19 +143,137 @@ PAPER_CONTROLLERS: tuple[str, ...] = ("fttpnn", "pid", "robust", "ctc")
 """The controllers the paper compares (FTTP-NN, PID, robust)."""
 
 
+def _plugin_info(name: str, factory: Callable[..., Any], source: PluginSource) -> ControllerInfo:
+    """The registry entry of a plugin class (or factory) called ``name``."""
+    label = getattr(factory, "label", None)
+    label = label if isinstance(label, str) and label else name
+
+    def make(tables: Any, funnel: Funnel, arm: Arm, limits: np.ndarray) -> Controller:
+        params = tables.params(name) if tables is not None else {}
+        return PluginAdapter(name, factory, params, arm.n, arm.m, arm.task)
+
+    return ControllerInfo(name, factory if isinstance(factory, type) else type(factory),
+                          label, plugin_colour(name), False, make, "controllers",
+                          plugin=source)  # fmt: skip
+
+
+def register_controller(factory: Callable[..., Any], name: str | None = None) -> ControllerInfo:
+    """Add a plugin controller (a class, or a callable taking its params dict) to the registry.
+
+    For a notebook or a script; an installed package declares an entry point instead. Its run
+    meta say distribution and version "none". Registering a name again replaces it.
+
+    Args:
+        factory: the plugin class (docs/your-controller.md's protocol).
+        name: the registry name (default: ``factory.name``).
+
+    Raises:
+        ConfigError: no name, a name of a built-in controller, or a name that is no identifier.
+    """
+    name = name if name is not None else getattr(factory, "name", None)
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(
+            f"register_controller({getattr(factory, '__name__', factory)!r}): the controller "
+            f'needs a name attribute that is an identifier (e.g. name = "mypd"), got {name!r}',
+            key="controller",
+        )
+    if name in CONTROLLERS:
+        raise ConfigError(
+            f"register_controller: '{name}' is a built-in controller; give yours another name",
+            key="controller",
+        )
+    target = f"{getattr(factory, '__module__', '?')}:{getattr(factory, '__qualname__', '?')}"
+    info = _plugin_info(name, factory, PluginSource("none", "none", target))
+    REGISTRY[name] = info
+    return info
+
+
+def _entry_points() -> dict[str, Any]:
+    """Installed entry points of :data:`ENTRY_POINT_GROUP` by name (built-in names skipped:
+    a built-in controller cannot be shadowed)."""
+    from importlib.metadata import entry_points
+
+    found: dict[str, Any] = {}
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name not in CONTROLLERS:
+            found.setdefault(ep.name, ep)
+    return found
+
+
+def _source_of(ep: Any) -> PluginSource:
+    """An entry point's distribution, version and target, read without importing it."""
+    dist = getattr(ep, "dist", None)
+    return PluginSource(
+        getattr(dist, "name", None) or "unknown",
+        getattr(dist, "version", None) or "unknown",
+        ep.value,
+    )
+
+
+def _load_entry_point(ep: Any) -> ControllerInfo:
+    """Import an entry point's class and register it (one line naming the plugin on failure)."""
+    source = _source_of(ep)
+    where = (
+        f"controller plugin '{ep.name}' ({ep.value} from {source.distribution} {source.version})"
+    )
+    try:
+        factory = ep.load()
+    except Exception as exc:
+        raise PluginError(f"{where} failed to import: {type(exc).__name__}: {exc}") from exc
+    own = getattr(factory, "name", ep.name)
+    if own != ep.name:
+        raise PluginError(
+            f"{where}: its class says name = {own!r}; make the entry point's name and the "
+            "class's name the same"
+        )
+    if not callable(getattr(factory, "torque", None)):
+        raise PluginError(
+            f"{where}: {ep.value} has no torque(m) method; see docs/your-controller.md"
+        )
+    info = REGISTRY[ep.name] = _plugin_info(ep.name, factory, source)
+    return info
+
+
+def plugin_names() -> tuple[str, ...]:
+    """Every plugin's name (registered here, then installed entry points, sorted), none imported."""
+    registered = [n for n, info in REGISTRY.items() if info.plugin is not None]
+    return (*registered, *sorted(set(_entry_points()) - set(registered)))
+
+
+def known_controllers() -> tuple[str, ...]:
+    """Every controller name: the built-in ones in ``compare``'s order, then the plugins."""
+    return (*CONTROLLERS, *plugin_names())
+
+
 def controller_info(name: str) -> ControllerInfo:
-    """The registry entry of ``name``.
+    """The registry entry of ``name`` (an installed plugin's entry point is loaded now).
 
     Raises:
         ConfigError: an unknown name (the message lists the known ones).
+        PluginError: a plugin that fails to import.
     """
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise ConfigError(
-            f"unknown controller '{name}'; choose one of {', '.join(CONTROLLERS)}",
-            key="controller",
-        ) from None
+    found = REGISTRY.get(name)
+    if found is not None:
+        return found
+    ep = _entry_points().get(name)
+    if ep is not None:
+        return _load_entry_point(ep)
+    raise ConfigError(
+        f"unknown controller '{name}'; choose one of {', '.join(known_controllers())}",
+        key="controller",
+    )
+
+
+def controller_identity(name: str) -> str:
+    """What a run id takes of its controller: the name, and a plugin's distribution and
+    version (a new version of a plugin is a new run)."""
+    found = REGISTRY.get(name)
+    if found is not None:
+        return name if found.plugin is None else found.plugin.identity(name)
+    ep = _entry_points().get(name)  # not imported: a plugin that fails to is a failed run
+    if ep is None:
+        return controller_identity(controller_info(name).name)  # raises, listing the known
+    return _source_of(ep).identity(name)
 
 
 def build_controller(
