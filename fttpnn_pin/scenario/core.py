@@ -20,7 +20,7 @@ from ..control.nullspace import Nullspace
 from ..errors import ConfigError
 from ..values import MAX_DEPTH, check_depth, describe, normalise, period_count
 from .faults import Actuator, Disturbance, PlantError, Sensor
-from .parts import ArmConfig, Evaluation, Guard, InitialState, Payload, Timing
+from .parts import ArmConfig, ControllerTables, Evaluation, Guard, InitialState, Payload, Timing
 from .trajectory import Circle
 
 if sys.version_info >= (3, 11):
@@ -64,6 +64,8 @@ class Scenario:
     disturbance: Disturbance = field(default_factory=Disturbance)
     plant: PlantError = field(default_factory=PlantError)
     nullspace: Nullspace = field(default_factory=Nullspace)
+    controllers: ControllerTables = field(default_factory=ControllerTables)
+    """Plugin controllers' ``[controllers.<name>]`` tables (docs/your-controller.md)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "name", normalise(str, self.name, "name"))
@@ -102,7 +104,10 @@ SECTIONS: dict[str, type] = {
     "plant": PlantError,
     "nullspace": Nullspace,
 }
-"""Scenario section name -> the frozen dataclass it is read into (its keys are its fields)."""
+"""Scenario section name -> the frozen dataclass it is read into (its keys are its fields).
+The plugins' ``[controllers.<name>]`` tables are not among them: their keys are the plugins'
+own (:class:`~fttpnn_pin.scenario.parts.ControllerTables`), and a scenario without any writes
+no ``controllers`` entry (its hash and its run meta are what they were before plugins)."""
 
 
 def scenario_from_dict(data: dict[str, Any]) -> Scenario:
@@ -112,9 +117,13 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
         if section in ("name", "seed"):
             kwargs[section] = value  # checked by Scenario itself
             continue
+        if section == "controllers":
+            kwargs[section] = ControllerTables.from_dict(value)
+            continue
         if section not in SECTIONS:
             raise ConfigError(
-                f"unknown scenario section '{section}'; known: name, seed, {', '.join(SECTIONS)}",
+                f"unknown scenario section '{section}'; known: name, seed, "
+                f"{', '.join(SECTIONS)}, controllers",
                 key=section,
             )
         if not isinstance(value, dict):
@@ -150,6 +159,9 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         return obj
 
     data: dict[str, Any] = plain(dataclasses.asdict(scenario))
+    del data["controllers"]
+    if scenario.controllers.tables:  # absent when empty: hashes and meta as before plugins
+        data["controllers"] = scenario.controllers.as_dict()
     if scenario.actuator.cleared:
         # a preset's key set to none: write the resolved keys without the preset, which
         # would fill it again when read back

@@ -6,12 +6,22 @@ holds one of each (with the funnel, the trajectory and the gains).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
+from ..errors import ConfigError
 from ..values import MAX_COUNT, TASKS, check_fields, period_count, require, require_positive
 
-__all__ = ["ArmConfig", "Evaluation", "Guard", "InitialState", "Payload", "Timing"]
+__all__ = [
+    "ArmConfig",
+    "ControllerTables",
+    "Evaluation",
+    "Guard",
+    "InitialState",
+    "Payload",
+    "Timing",
+]
 
 
 @dataclass(frozen=True)
@@ -189,3 +199,118 @@ class Payload:
     def __post_init__(self) -> None:
         check_fields(self, "payload")
         require_positive(self, "payload", "mass", "time", allow_zero=True)
+
+
+Param = bool | int | float | str | tuple[Any, ...]
+"""A plugin parameter: a scalar, or a (nested) list of numbers, kept as a tuple."""
+
+
+@dataclass(frozen=True)
+class ControllerTables:
+    """The scenario's ``[controllers.<name>]`` tables: each plugin controller's parameters.
+
+    A table holds scalars (numbers, booleans, strings) and lists of numbers (nested lists for
+    matrices), the only values a plugin's constructor receives (docs/your-controller.md). A
+    dotted key ``mypd.kp`` (what ``--set controllers.mypd.kp=500`` and a study's grid key
+    ``controllers.mypd.kp`` write) sets ``kp`` in ``[controllers.mypd]``.
+
+    Attributes:
+        tables: (controller name, ((key, value), ...)) pairs, both sorted by name.
+    """
+
+    tables: tuple[tuple[str, tuple[tuple[str, Param], ...]], ...] = ()
+
+    @classmethod
+    def from_dict(cls, data: Any) -> ControllerTables:
+        """Read and check ``[controllers]`` (TOML-shaped: name -> table).
+
+        Raises:
+            ConfigError: a value that is not a table, or a parameter of another kind than a
+                scalar or a list of numbers, naming its key.
+        """
+        if not isinstance(data, dict):
+            raise ConfigError(
+                f"controllers = {data!r}: expected tables [controllers.<name>] of a plugin "
+                "controller's parameters (e.g. controllers.mypd.kp = 400)",
+                key="controllers",
+            )
+        merged: dict[str, dict[str, Any]] = {}
+        for name, table in data.items():
+            head, dot, rest = str(name).partition(".")
+            if dot:  # a dotted key: --set controllers.mypd.kp=..., a study's grid
+                merged.setdefault(head, {})[rest] = table
+                continue
+            if not isinstance(table, dict):
+                raise ConfigError(
+                    f"controllers.{name} = {table!r}: expected a table [controllers.{name}] "
+                    f"of parameters (e.g. controllers.{name}.kp = 400)",
+                    key=f"controllers.{name}",
+                )
+            merged[head] = {**table, **merged.get(head, {})}
+        tables = []
+        for name in sorted(merged):
+            if not name.isidentifier():
+                raise ConfigError(
+                    f"[controllers.{name}]: a controller's name is an identifier (letters, "
+                    "digits, _), as its registry name is",
+                    key=f"controllers.{name}",
+                )
+            pairs = []
+            for key in sorted(merged[name]):
+                where = f"controllers.{name}.{key}"
+                if "." in key or not key:
+                    raise ConfigError(
+                        f"{where}: a plugin parameter is one key of [controllers.{name}], not a "
+                        "nested table",
+                        key=where,
+                    )
+                pairs.append((key, _param(merged[name][key], where)))
+            tables.append((name, tuple(pairs)))
+        return cls(tuple(tables))
+
+    def params(self, name: str) -> dict[str, Any]:
+        """Controller ``name``'s parameters as a plain dict (lists, not tuples); {} if none."""
+        for own, pairs in self.tables:
+            if own == name:
+                return {k: _plain_param(v) for k, v in pairs}
+        return {}
+
+    def as_dict(self) -> dict[str, dict[str, Any]]:
+        """The tables as TOML/JSON data: name -> {key: value}."""
+        return {name: self.params(name) for name, _ in self.tables}
+
+    def names(self) -> tuple[str, ...]:
+        """The controllers with a table."""
+        return tuple(name for name, _ in self.tables)
+
+
+def _param(value: Any, where: str) -> Param:
+    """A checked parameter (lists of numbers become tuples)."""
+    if isinstance(value, bool | str):
+        return value
+    if isinstance(value, int | float):
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} = {value!r}: expected a finite number", key=where)
+        return value
+    if isinstance(value, list | tuple):
+        return tuple(
+            _param(v, where) if isinstance(v, list | tuple) else _number(v, where) for v in value
+        )
+    raise ConfigError(
+        f"{where} = {value!r}: a plugin parameter is a number, a boolean, a string or a list "
+        "of numbers",
+        key=where,
+    )
+
+
+def _number(value: Any, where: str) -> float | int:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(
+            f"{where} = {value!r}: a list in a plugin's table holds finite numbers only",
+            key=where,
+        )
+    return value
+
+
+def _plain_param(value: Param) -> Any:
+    return [_plain_param(v) for v in value] if isinstance(value, tuple) else value

@@ -11,8 +11,11 @@ word for word as numpy's ``SeedSequence`` does (tested against it).
 
 A run's scenario hash (:func:`scenario_hash`) is the sha256 of its sections' own digests (the
 first 8 bytes of the sha256 of each section's canonical JSON, in alphabetical order), then its
-name and seed; its id (:func:`run_id`) the sha256 of its controller, the package version and
-that hash. Both are computed from cached per-section digests, so that expanding costs a few
+name and seed (and, for a scenario with plugin tables ``[controllers.<name>]``, their
+canonical JSON: a scenario without any hashes as before plugins); its id (:func:`run_id`) the
+sha256 of its controller (a plugin's with its distribution and version:
+:func:`~fttpnn_pin.control.registry.controller_identity`), the package version and that hash.
+Both are computed from cached per-section digests, so that expanding costs a few
 microseconds per run (docs/studies.md gives the figures); the hash is written into every
 summary so that a resumed study can tell its own summary from another's.
 
@@ -43,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
+from ..control.registry import controller_identity
 from ..errors import ConfigError
 from ..scenario.core import SECTIONS, Scenario, scenario_to_dict
 from ..scenario.parts import Timing
@@ -186,8 +190,15 @@ def _hash_of(digests: Iterable[bytes], tail: bytes) -> str:
     return hashlib.sha256(b"".join(digests) + tail).hexdigest()[:16]
 
 
-def _tail(name: str, seed: int) -> bytes:
-    return f"{json.dumps(name)} {seed}".encode()
+def _tail(name: str, seed: int, scenario: Scenario) -> bytes:
+    return f"{json.dumps(name)} {seed}".encode() + _plugin_tail(scenario)
+
+
+def _plugin_tail(scenario: Scenario) -> bytes:
+    """The plugin tables' part of the hash: nothing without any (hashes as before plugins)."""
+    if not scenario.controllers.tables:
+        return b""
+    return b" controllers " + json.dumps(scenario.controllers.as_dict(), sort_keys=True).encode()
 
 
 def _id_of(digits: str, controller: str) -> str:
@@ -200,13 +211,13 @@ def scenario_hash(scenario: Scenario) -> str:
     order), then ``json.dumps(name)``, a space and its seed."""
     data = scenario_to_dict(scenario)
     digests = (_section_digest(json.dumps(data[s], sort_keys=True)) for s in _ORDER)
-    return _hash_of(digests, _tail(scenario.name, scenario.seed))
+    return _hash_of(digests, _tail(scenario.name, scenario.seed, scenario))
 
 
 def run_id(scenario: Scenario, controller: str) -> str:
     """16 hex digits naming a run: the sha256 of ``"<controller> <version> <scenario hash>"``
     (:func:`scenario_hash`)."""
-    return _id_of(scenario_hash(scenario), controller)
+    return _id_of(scenario_hash(scenario), controller_identity(controller))
 
 
 def _digest(value: Any) -> int:
@@ -386,6 +397,7 @@ def _general(spec: StudySpec, source: _Source, points: list[tuple[tuple[str, Any
              seeds: list[int], drawn: list[tuple[tuple[str, Any], ...]],
              runs: list[StudyRun]) -> None:  # fmt: skip
     """Expand a study setting whole tables or ``name``: every repetition built in full."""
+    identities = [(c, controller_identity(c)) for c in spec.controllers]
     for p, point in enumerate(points):
         for rep in range(spec.seeds):
             row = p * spec.seeds + rep
@@ -395,8 +407,8 @@ def _general(spec: StudySpec, source: _Source, points: list[tuple[tuple[str, Any
             except ConfigError as exc:
                 raise _refused(rep, point, drawn[row], exc) from None
             digits = scenario_hash(scenario)
-            for controller in spec.controllers:
-                runs.append(StudyRun(len(runs), _id_of(digits, controller), controller, point,
+            for controller, identity in identities:
+                runs.append(StudyRun(len(runs), _id_of(digits, identity), controller, point,
                                      rep, drawn[row], seeds[row], digits, scenario.timing,
                                      source))  # fmt: skip
 
@@ -457,6 +469,8 @@ def _fast(spec: StudySpec, source: _Source, where: dict[str, tuple[str, str]],
           points: list[tuple[tuple[str, Any], ...]], seeds: list[int],
           drawn: list[tuple[tuple[str, Any], ...]], runs: list[StudyRun]) -> None:  # fmt: skip
     """Expand a study of dotted section keys from cached section digests (module docstring)."""
+    identities = [(c, controller_identity(c)) for c in spec.controllers]
+    plugins = _plugin_tail(spec.base)  # no grid key sets a plugin table here: the base's
     sections = _Sections(source.builder)
     base = spec.base
     grid_sections: dict[str, list[tuple[int, str]]] = {}
@@ -544,9 +558,9 @@ def _fast(spec: StudySpec, source: _Source, where: dict[str, tuple[str, str]],
                 if changed is not None:
                     check_joint(changed, rep, point, values)
                     time = changed["timing"][0]
-            digits = _hash_of(mine, f"{name} {seeds[row]}".encode())
-            for controller in spec.controllers:
-                runs.append(StudyRun(len(runs), _id_of(digits, controller), controller, point,
+            digits = _hash_of(mine, f"{name} {seeds[row]}".encode() + plugins)
+            for controller, identity in identities:
+                runs.append(StudyRun(len(runs), _id_of(digits, identity), controller, point,
                                      rep, values, seeds[row], digits, time, source))  # fmt: skip
 
 

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control.registry import CONTROLLERS
+from ..control.registry import CONTROLLERS, known_controllers
 from ..errors import ConfigError
 from ..scenario.core import (
     SECTIONS,
@@ -356,9 +356,9 @@ def load_study(path: str | Path) -> StudySpec:
             key="study.controllers",
         )
     for c in controllers:
-        if c not in CONTROLLERS:
+        if c not in CONTROLLERS and c not in known_controllers():  # plugins: listed, not imported
             raise ConfigError(
-                f"study.controllers has '{c}'; known: {', '.join(CONTROLLERS)}",
+                f"study.controllers has '{c}'; known: {', '.join(known_controllers())}",
                 key="study.controllers",
             )
     if len(set(controllers)) != len(controllers):
