@@ -79,6 +79,13 @@ def divergence_hint(run: Prepared, diverged: SimulationDiverged | None = None) -
     scenario, name = run.scenario, run.controller_name
     ts = scenario.timing.control_period
     section = controller_info(name).section
+    if section == "controllers":  # a plugin: its own table, which only it understands
+        table = scenario.controllers.params(name)
+        shown = ", ".join(f"{k} = {v}" for k, v in table.items()) or "its defaults"
+        return (
+            f"tried T_s = {ts * 1e3:g} ms and plugin {name} with [controllers.{name}] {shown}: "
+            "lower its gains or shorten timing.control_period"
+        )
     gains = getattr(scenario, section)
     shown = ", ".join(f"{g} = {getattr(gains, g):g}" for g in _GAIN_NAMES.get(section, ()))
     tried = f"tried T_s = {ts * 1e3:g} ms and {name} gains {shown}"

@@ -27,6 +27,7 @@ import numpy as np
 from .._version import __version__
 from ..control.base import Reference
 from ..control.measurement import ReferenceRows, measure
+from ..control.registry import controller_info
 from ..errors import ConfigError, SimulationDiverged
 from ..model.arm import Arm
 from ..model.workspace import pinocchio_workspace_dynamics
@@ -71,7 +72,15 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
     Args:
         engine: ``auto``, ``compiled`` or ``python`` (:func:`fttpnn_pin.sim.engine.select`).
     """
-    module = select(engine)
+    plugin = controller_info(run.controller_name).plugin
+    if plugin is not None and engine == "compiled":
+        raise ConfigError(
+            f"controller plugin '{run.controller_name}' runs on the Python loop: the compiled "
+            "plant loop for plugins is not built yet; use --engine auto or python",
+            key="engine",
+        )
+    # a plugin is Python: auto runs it on the Python loop, without the not-installed notice
+    module = None if plugin is not None else select(engine)
     if module is not None and not _engine_fits(module, run.arm):
         # an engine built before whole arms (n = m position tasks only), or a longer arm
         # than its fixed-size matrices hold: the Python loop runs it, or the request is refused
@@ -479,6 +488,12 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         meta["nullspace_posture"] = run.nullspace.posture.tolist()
     if run.real.disturbance is not None:
         arrays["tau_ext"] = run.real.disturbance  # on the plant with tau, held the same way
+    info = controller_info(run.controller_name)
+    if info.plugin is not None:  # where it came from (run ids take the same), its own signals
+        meta["plugin"] = info.plugin.meta(info.label)
+        logged = getattr(run.controller, "logged", None)
+        if logged is not None:
+            arrays.update(logged())
     derived = _derived(run, arrays, own_eps=looped.log.eps is not None)
     return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=derived)
 
