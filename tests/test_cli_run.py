@@ -73,6 +73,8 @@ def test_out_is_a_file(tmp_path, capsys) -> None:
 
 def test_usage_error_exit_2(capsys) -> None:
     assert main(["simulate", "--controller", "lqr"]) == 2
+    assert "unknown controller 'lqr'; choose one of fttpnn, pid" in capsys.readouterr().err
+    assert main(["simulate", "--engine", "gpu"]) == 2
     assert "invalid choice" in capsys.readouterr().err
     assert main(["--version"]) == 0
 

@@ -1,28 +1,56 @@
 """``fttpnn-pin compare``: every controller on one scenario, metrics side by side.
 
 The options are ``simulate``'s (:mod:`fttpnn_pin.cli.simulate`) without ``--controller``;
-each run lands in ``OUT/<controller>/``.
+each run lands in ``OUT/<controller>/``. By default the paper's controllers run (with the
+saturation-aware FTTP-NN when the torque is limited), then every plugin controller
+registered or installed (docs/your-controller.md); ``--controllers A,B`` chooses.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from ..control.registry import PAPER_CONTROLLERS
+from ..control.registry import PAPER_CONTROLLERS, controller_info, plugin_names
+from ..errors import ConfigError
 from .simulate import add_run_options, run_controllers, scenario_from_args
 
-__all__ = ["configure_parser", "run"]
+__all__ = ["configure_parser", "controllers_from_args", "run"]
 
 
 def configure_parser(parser: argparse.ArgumentParser, command: str = "compare") -> None:
     """Add the arguments of ``compare``."""
+    parser.add_argument(
+        "--controllers",
+        metavar="A,B,...",
+        help="the controllers to run, in this order (default: the paper's, fttpnn_aw when the "
+        "torque is limited, then every plugin)",
+    )
     add_run_options(parser, command)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``compare``: the paper's controllers, and the saturation-aware FTTP-NN (ours) when
-    the scenario limits the torque; returns the exit code."""
+def controllers_from_args(args: argparse.Namespace) -> list[str]:
+    """The controllers ``compare`` runs: ``--controllers``, or the default of the docstring.
+
+    Raises:
+        ConfigError: an empty or repeated name, or an unknown one (listing the known ones).
+    """
+    if args.controllers is not None:
+        names = [part.strip() for part in args.controllers.split(",")]
+        if not all(names) or len(set(names)) != len(names):
+            raise ConfigError(
+                f"--controllers must be distinct controller names separated by commas, got "
+                f"'{args.controllers}'",
+                key="controllers",
+            )
+        for name in names:
+            controller_info(name)
+        return names
     names = list(PAPER_CONTROLLERS)
     if scenario_from_args(args).actuator.torque_limit is not None:
         names.append("fttpnn_aw")
-    return run_controllers(args, names, per_controller=True)
+    return [*names, *plugin_names()]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``compare`` on :func:`controllers_from_args`; returns the exit code."""
+    return run_controllers(args, controllers_from_args(args), per_controller=True)

@@ -2,7 +2,8 @@
 
 Each subcommand lives in its own module, which provides ``configure_parser(parser)`` and
 ``run(args) -> int``. Exit codes: 0 success, 1 a check failed (e.g. ``validate`` found a
-mismatch), 2 bad input, with one line on stderr and no traceback.
+mismatch), 2 bad input, with one line on stderr and no traceback (``--debug``: a plugin
+controller's own traceback before it, docs/your-controller.md).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import argparse
 import importlib
 import os
 import sys
+import traceback
 from collections.abc import Sequence
 
 from .._version import __version__
@@ -33,6 +35,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scale": ("fttpnn_pin.cli.scale", "write a scenario for your arm: the paper's tuning scaled"),
     "study": ("fttpnn_pin.cli.study", "grids and Monte Carlo over scenario keys, local or Dask"),
 }
+
+_DEBUG = ("simulate", "compare")
+"""Commands with ``--debug``: a plugin controller's traceback behind its one-line error."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,7 +70,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _run(argv, command)
     except FttpnnError as exc:
-        print(f"{label}: error: {exc}", file=sys.stderr)
+        cause = exc.__cause__  # a plugin's own exception: its traceback is the user's to read
+        hint = ""
+        # by name: the command line imports no controller module to find its error class
+        if cause is not None and command in _DEBUG and type(exc).__name__ == "PluginError":
+            if "--debug" in argv:
+                traceback.print_exception(cause, file=sys.stderr)
+            else:
+                hint = " (--debug shows its traceback)"
+        print(f"{label}: error: {exc}{hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{label}: interrupted", file=sys.stderr)

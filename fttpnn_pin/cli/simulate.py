@@ -13,8 +13,8 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from ..control.registry import CONTROLLERS
-from ..errors import SimulationDiverged
+from ..control.registry import CONTROLLERS, controller_info, known_controllers
+from ..errors import ConfigError, SimulationDiverged
 from ..files import KINDS, atomic_write_text, check_output_folder, json_text, staged_folder
 from ..scenario.core import Scenario, apply_overrides, load_scenario
 from ..scenario.resolve import arm_for
@@ -28,6 +28,7 @@ from .options import add_arm_options, arm_config_from_args
 
 __all__ = [
     "add_run_options",
+    "check_tables",
     "configure_parser",
     "format_table",
     "limit_warnings",
@@ -69,13 +70,27 @@ def add_run_options(parser: argparse.ArgumentParser, command: str) -> None:
         "--engine",
         choices=ENGINES,
         default="auto",
-        help="compiled (C++), python (the reference loop) or auto (compiled if installed)",
+        help="compiled (C++), python (the reference loop) or auto (compiled if installed; "
+        "a plugin controller runs on the Python loop)",
+    )
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="on a plugin controller's error, also print its traceback (docs/your-controller.md)",
     )
 
 
 def configure_parser(parser: argparse.ArgumentParser, command: str = "simulate") -> None:
     """Add the arguments of ``simulate``."""
-    parser.add_argument("--controller", choices=CONTROLLERS, default="fttpnn")
+    # no argparse choices: listing them would scan the installed plugins at every start;
+    # controller_info refuses an unknown name, listing the known ones (exit 2)
+    parser.add_argument(
+        "--controller",
+        default="fttpnn",
+        metavar="NAME",
+        help=f"{', '.join(CONTROLLERS)} or an installed or registered plugin "
+        "(docs/your-controller.md; default: fttpnn)",
+    )
     add_run_options(parser, command)
 
 
@@ -92,6 +107,22 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 _ROTATION = ("max_rot_error_norm_after_T", "rms_rot_error_after_T")
+
+
+def check_tables(scenario: Scenario, names: Sequence[str]) -> None:
+    """Refuse a ``[controllers.<name>]`` table no controller of the run reads and none known
+    has (a misspelt plugin name would leave its parameters unread).
+
+    Raises:
+        ConfigError: naming the table and the known controllers.
+    """
+    for table in scenario.controllers.names():
+        if table not in names and table not in known_controllers():
+            raise ConfigError(
+                f"[controllers.{table}]: no controller is called '{table}'; known: "
+                f"{', '.join(known_controllers())}",
+                key=f"controllers.{table}",
+            )
 
 
 def limit_warnings(summaries: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -206,7 +237,10 @@ def run_controllers(args: argparse.Namespace, names: Sequence[str], per_controll
             diverges is a row of the table (its folder holds only ``summary.json``); else
             ``simulate``: one run in ``OUT``, and a divergence is an error.
     """
+    for name in names:  # an unknown name or a plugin that fails to import: refused first
+        controller_info(name)
     scenario = scenario_from_args(args)
+    check_tables(scenario, names)
     out = check_output_folder(args.out or f"results/{args.command}", "--out", KINDS[args.command])
     arm = arm_for(scenario)
     prepared = {name: prepare(scenario, name, arm) for name in names}
