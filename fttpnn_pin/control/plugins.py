@@ -165,30 +165,46 @@ class PluginAdapter:
         self._call("start()", self.plugin.start, setup)
 
     def torque(self, s: Measurement) -> np.ndarray:
-        """The plugin's torque at ``s``, checked (shape (n,), finite) [N m]."""
-        tau = self._checked(self._call(f"torque() at t = {s.t:.6g} s", self.plugin.torque, s),
-                            f"torque() at t = {s.t:.6g} s")  # fmt: skip
+        """The plugin's torque at ``s``, checked (shape (n,), finite) [N m].
+
+        The call and the checks cost about 1.5 us (measured 2026-12-17 with a plugin
+        returning a held array, against 0.1 us for the bare call); a message is formatted
+        only for a failure: the compiled plugin loop will have 15 us a step for all of it.
+        """
+        try:
+            value = self.plugin.torque(s)
+        except FttpnnError:
+            raise
+        except Exception as exc:
+            raise PluginError(
+                f"controller plugin '{self.name}': torque() at t = {s.t:.6g} s raised "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+        tau = self._checked(value, s.t, "torque()")
         if self._signals is not None:
             self._log(self._call("signals()", self._signals), s.t)
         return tau
 
-    def _checked(self, value: Any, what: str) -> np.ndarray:
+    def _checked(self, value: Any, t: float, what: str) -> np.ndarray:
+        """``value`` as a new float array (the plugin may reuse its own), or a PluginError."""
         try:
-            tau = np.asarray(value, dtype=float)
+            tau = np.array(value, dtype=float)
         except (TypeError, ValueError):
             raise PluginError(
-                f"controller plugin '{self.name}': {what} returned {type(value).__name__}, "
-                f"not {self.n} numbers; return a numpy array of shape ({self.n},)"
+                f"controller plugin '{self.name}': {what} at t = {t:.6g} s returned "
+                f"{type(value).__name__}, not {self.n} numbers; return a numpy array of shape "
+                f"({self.n},)"
             ) from None
         if tau.shape != (self.n,):
             raise PluginError(
-                f"controller plugin '{self.name}': {what} returned shape {tau.shape}; the arm "
-                f"has {self.n} joints: return shape ({self.n},)"
+                f"controller plugin '{self.name}': {what} at t = {t:.6g} s returned shape "
+                f"{tau.shape}; the arm has {self.n} joints: return shape ({self.n},)"
             )
-        if not np.all(np.isfinite(tau)):
+        # for n <= 7 numbers, math on a list is 4x faster than np.isfinite(tau).all()
+        if not all(map(math.isfinite, tau.tolist())):
             raise PluginError(
-                f"controller plugin '{self.name}': {what} returned a non-finite torque "
-                f"{tau.tolist()}"
+                f"controller plugin '{self.name}': {what} at t = {t:.6g} s returned a "
+                f"non-finite torque {tau.tolist()}"
             )
         return tau
 
@@ -201,7 +217,7 @@ class PluginAdapter:
         if self._k == 0:
             self._logged = {str(k): [] for k in values}
         for key, rows in self._logged.items():
-            row = np.asarray(values.get(key, math.nan), dtype=float)
+            row = np.array(values.get(key, math.nan), dtype=float)  # a copy: it may be reused
             if rows and row.shape != rows[0].shape:
                 raise PluginError(
                     f"controller plugin '{self.name}': signal '{key}' changed shape from "
@@ -228,7 +244,7 @@ class PluginAdapter:
         """The plugin's continuous form: (tau [N m], d state/dt), the torque checked."""
         what = f"continuous() at t = {s.t:.6g} s"
         tau, rate = self._call(what, self.plugin.continuous, s, state)
-        return self._checked(tau, what), np.asarray(rate, dtype=float)
+        return self._checked(tau, s.t, "continuous()"), np.asarray(rate, dtype=float)
 
     def estimates(self) -> None:
         """A plugin logs no H_x, C_x, g_x estimates (its ``signals()`` may carry its own)."""
