@@ -101,3 +101,15 @@ def paper_page(tmp_path_factory: pytest.TempPathFactory, paper_run: Run) -> Path
     page = tmp_path_factory.mktemp("html") / "replay.html"
     replay.write_html_replay(paper_run, page)
     return page
+
+
+FIRST = ("tests/test_install.py",)
+"""Test files run first: two engine builds (~5-7 min on one core), longer than anything else.
+Under ``pytest -n auto`` xdist hands tests out in collection order, so the longest starts at
+once on one worker while the others share the rest, instead of ending the run alone."""
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Put :data:`FIRST`'s tests ahead, keeping every other test's order (the same order in
+    every xdist worker: it depends on the paths alone)."""
+    items.sort(key=lambda item: not item.nodeid.startswith(FIRST))
