@@ -12,7 +12,6 @@ import argparse
 import importlib
 import os
 import sys
-import traceback
 from collections.abc import Sequence
 
 from .._version import __version__
@@ -75,6 +74,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # by name: the command line imports no controller module to find its error class
         if cause is not None and command in _DEBUG and type(exc).__name__ == "PluginError":
             if "--debug" in argv:
+                import traceback  # here: at the top it adds 4 ms before Ctrl-C is handled
+
                 traceback.print_exception(cause, file=sys.stderr)
             else:
                 hint = " (--debug shows its traceback)"
