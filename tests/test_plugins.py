@@ -292,7 +292,7 @@ def bad(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: badplug\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text(
         "[fttpnn_pin.controllers]\nbroken = badplug_missing:Nothing\nshape = badplug:Shape\n"
-        "nan = badplug:Nan\nraises = badplug:Raises\n"
+        "nan = badplug:Nan\nraises = badplug:Raises\nmisnamed = badplug:Nan\npid = badplug:Nan\n"
     )
     return {**os.environ, "PYTHONPATH": str(where)}
 
@@ -309,6 +309,8 @@ def bad(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
          "[nan, nan]"),
         ("raises", "controller plugin 'raises': torque() at t = 0 s raised RuntimeError: my bug "
          "(--debug shows its traceback)"),
+        ("misnamed", "controller plugin 'misnamed' (badplug:Nan from badplug 0.1): its class says "
+         "name = 'nan'; make the entry point's name and the class's name the same"),
     ],
 )  # fmt: skip
 def test_a_failing_plugin_is_one_line_and_exit_2(
@@ -432,3 +434,18 @@ def test_a_plugin_with_a_continuous_form_runs_in_continuous_mode(mypd: type) -> 
         REGISTRY.pop("cpd", None)
     assert run.meta["mode"] == "continuous" and run.meta["engine"] == "python"
     assert np.all(np.isfinite(run.tau)) and run.t.size > 1
+
+
+def test_an_entry_point_cannot_shadow_a_builtin_and_names_must_be_distinct(
+    bad: dict[str, str], tmp_path: Path
+) -> None:
+    # badplug declares pid = badplug:Nan: the built-in PID runs, a finite torque at every step
+    done = _cli(bad, tmp_path, "simulate", "--controller", "pid", *SHORT, "--out", "pid")
+    assert done.returncode == 0, done.stderr
+    assert "plugin" not in load_run(tmp_path / "pid" / "run.npz").meta
+    twice = _cli(bad, tmp_path, "compare", "--controllers", "pid,pid", *SHORT)
+    assert twice.returncode == 2
+    assert twice.stderr.strip() == (
+        "fttpnn-pin compare: error: --controllers must be distinct controller names separated "
+        "by commas, got 'pid,pid'"
+    )
