@@ -57,6 +57,7 @@ from ..files import (
     write_marker,
 )
 from ..scenario.core import Scenario, scenario_from_dict, scenario_to_dict
+from ..sim.metric_defs import label
 from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
 from ..values import type_hints
@@ -321,7 +322,8 @@ def summary_tables(runs: Sequence[StudyRun], summaries: dict[str, dict[str, Any]
     keys = [k for k, _ in runs[0].point] if runs else []
     headers = (*keys, "controller", "runs", "ok", "diverged", "failed", "funnel held",
                "95 % interval", "held and feasible", "95 % interval (feasible)",
-               "median max|e| t>=T [m]", "median peak tau_cmd [N m]")  # fmt: skip
+               f"median {label('max_error_norm_after_T')}",
+               f"median {label('peak_torque_cmd')}")  # fmt: skip
     rows = []
     for (point, controller), members in groups.items():
         states = [row_status(summaries[r.id]) for r in members]
@@ -344,7 +346,7 @@ def summary_tables(runs: Sequence[StudyRun], summaries: dict[str, dict[str, Any]
             f"[{100 * low:.3g}, {100 * high:.3g}] %",
             f"{real}/{len(members)} ({100 * real / len(members):.3g} %)"
             + (f", {unknown} ?" if unknown else ""),
-            f"[{100 * real_low:.3g}, {100 * real_high:.3g}] %", median("max_abs_error_after_T"),
+            f"[{100 * real_low:.3g}, {100 * real_high:.3g}] %", median("max_error_norm_after_T"),
             median("peak_torque_cmd"),
         ))  # fmt: skip
     note = (
