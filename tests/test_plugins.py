@@ -449,3 +449,29 @@ def test_an_entry_point_cannot_shadow_a_builtin_and_names_must_be_distinct(
         "fttpnn-pin compare: error: --controllers must be distinct controller names separated "
         "by commas, got 'pid,pid'"
     )
+
+
+def test_figures_draw_a_plugin_alone_and_beside_the_paper_controllers(
+    mypd: type, tmp_path: Path
+) -> None:
+    """A plugin's run is drawn in every figure, with its label and its own colour (looked up
+    when drawn: it was registered after the figures' module was imported); a figure of a
+    plugin alone, or of fttpnn_aw alone, draws that run rather than failing."""
+    from fttpnn_pin.viz import LABELS, PALETTE
+    from fttpnn_pin.viz.any_arm import write_figures
+    from fttpnn_pin.viz.paper import plot_path
+
+    scenario = apply_overrides(paper_scenario(), ["timing.duration=0.02"])
+    mine, paper, aw = (simulate(scenario, c) for c in ("mypd", "fttpnn", "fttpnn_aw"))
+    assert LABELS["mypd"] == "workspace PD (mine)"
+    assert PALETTE["mypd"] == REGISTRY["mypd"].colour not in {PALETTE["fttpnn"], PALETTE["pid"]}
+    for runs in ({"mypd": mine}, {"fttpnn_aw": aw}, {"fttpnn": paper, "mypd": mine}):
+        legend = [t.get_text() for t in plot_path(runs).legends[0].get_texts()]
+        assert all(LABELS[k] in legend for k in runs), (list(runs), legend)
+        written = write_figures(runs, tmp_path / "_".join(runs))
+        assert all(p.stat().st_size > 10_000 for p in written)
+    # the paper's figures keep the anti-windup variant out beside the paper's controllers
+    legend = [
+        t.get_text() for t in plot_path({"fttpnn": paper, "fttpnn_aw": aw}).legends[0].get_texts()
+    ]
+    assert LABELS["fttpnn_aw"] not in legend

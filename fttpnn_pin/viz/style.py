@@ -9,7 +9,7 @@ package's files need (:data:`SVG_HASH_SALT`) applies inside :func:`save`, with `
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ..control.plugins import plugin_colour
 from ..control.registry import COMPARED, REGISTRY
 from ..files import atomic_write
 from ..sim.results import Run
@@ -45,16 +46,38 @@ SVG_HASH_SALT = "fttpnn-pin"
 """The ``svg.hashsalt`` rcParam in force while a figure is written: a fixed salt keeps SVG
 element ids the same on every run (deterministic files)."""
 
-PALETTE: dict[str, str] = {
-    **{name: info.colour for name, info in REGISTRY.items()},
-    "desired": "#000000",
-    "funnel": "#d62728",
-}
-LABELS: dict[str, str] = {
-    **{name: info.label for name, info in REGISTRY.items()},
-    "desired": "desired $x_d$",
-    "funnel": r"preset bounds $\pm\eta\beta(t)$",
-}
+
+class _PerController(Mapping[str, str]):
+    """A controller's colour or label, looked up when a figure is drawn: the fixed entries,
+    then the registry as it is then — a plugin registered after this module was imported, in
+    a notebook, is drawn like a built-in. A name the registry does not hold (a saved plugin
+    run plotted where the plugin is not installed) gets :func:`plugin_colour`'s colour and
+    its own name: plotting never imports a user's code."""
+
+    def __init__(self, fixed: dict[str, str], field: str, fallback: Callable[[str], str]) -> None:
+        self._fixed, self._field, self._fallback = fixed, field, fallback
+
+    def __getitem__(self, key: str) -> str:
+        if key in self._fixed:
+            return self._fixed[key]
+        info = REGISTRY.get(key)
+        return str(getattr(info, self._field)) if info is not None else self._fallback(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter({**dict.fromkeys(REGISTRY), **dict.fromkeys(self._fixed)})
+
+    def __len__(self) -> int:
+        return len(set(REGISTRY) | set(self._fixed))
+
+
+PALETTE: Mapping[str, str] = _PerController(
+    {"desired": "#000000", "funnel": "#d62728"}, "colour", plugin_colour
+)
+LABELS: Mapping[str, str] = _PerController(
+    {"desired": "desired $x_d$", "funnel": r"preset bounds $\pm\eta\beta(t)$"},
+    "label",
+    str,
+)
 
 MAX_POINTS = 4000
 """Samples per drawn line, about (see :func:`thin`): figure resolution, not the run's."""
@@ -185,4 +208,12 @@ def abs_error_axes(ax: Axes, i: int, title: str, bound: float) -> None:
 
 
 def present(runs: Mapping[str, Run], keys: tuple[str, ...] = COMPARED) -> list[str]:
-    return [k for k in keys if k in runs]
+    """The runs a comparison figure draws: ``keys`` in their order, then every plugin's run
+    (a name no built-in controller has), in the runs' order; all the runs when none of
+    those is there (one fttpnn_aw run's figures). A built-in left out of ``keys`` (the
+    anti-windup variant beside the paper's three) stays out."""
+    shown = [k for k in keys if k in runs]
+    shown += [
+        k for k in runs if k not in keys and not (k in REGISTRY and REGISTRY[k].plugin is None)
+    ]
+    return shown or list(runs)
