@@ -3,6 +3,7 @@
     .venv/bin/python bench/run.py [--duration S] [--controllers fttpnn pid ...] [--repeat N]
                                   [--no-scipy] [--reproduce] [--study] [--study-only]
                                   [--chain-controller NAME] [--chain-only] [--whole-only]
+                                  [--plugin-only]
 
 Prints, in one run:
 
@@ -29,7 +30,10 @@ Prints, in one run:
    workers, the figures and report included) and of its run phase (the time the command
    reports for running the runs, worker start-up included), and the serial remainder; then
    a worker's per-run overhead: a warm process's ``run_task`` of the study's first run
-   against the compiled loop's own time in it.
+   against the compiled loop's own time in it;
+7. a plugin controller's loop (``--plugin-only``: that alone; issue 23's goal: at most
+   15 us a step beyond the plugin's own code): a trivial plugin (zero torque, its own time
+   clocked inside it) against the built-in PID on the Python loop and on the compiled one.
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from fttpnn_pin import Scenario, apply_overrides, paper_scenario, simulate
+from fttpnn_pin.control import REGISTRY
 from fttpnn_pin.control.measurement import measure
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.continuous import reference_point
@@ -126,6 +131,54 @@ def chain_cost(scenario: Scenario, controller: str, repeat: int) -> None:
     )
 
 
+class _Trivial:
+    """The bench's plugin: zero torque, and the time spent inside its own calls."""
+
+    name = "bench_trivial"
+    label = "trivial plugin (bench)"
+
+    def __init__(self, params: dict) -> None:
+        self.own = 0.0
+
+    def start(self, setup: object) -> None:
+        self.zero = np.zeros(2)
+        _Trivial.last = self
+
+    def torque(self, m: object) -> np.ndarray:
+        started = time.perf_counter()
+        out = self.zero
+        self.own += time.perf_counter() - started
+        return out
+
+
+def plugin_loop(duration: float, repeat: int) -> None:
+    """Print a trivial plugin's cost per step beyond its own code, against PID on the same
+    (Python) loop and on the compiled one (fastest of ``repeat``, the three alternated)."""
+    from fttpnn_pin.control import register_controller
+
+    if "bench_trivial" not in REGISTRY:
+        register_controller(_Trivial)
+    scenario = apply_overrides(paper_scenario(), [f"timing.duration={duration!r}"])
+    steps = scenario.timing.steps
+    cost: dict[str, list[float]] = {"plugin": [], "own": [], "pid python": [], "pid compiled": []}
+    for _ in range(repeat):
+        run = simulate(scenario, "bench_trivial")
+        cost["plugin"].append((run.wall_time or 0.0) / steps * 1e6)
+        cost["own"].append(_Trivial.last.own / steps * 1e6)
+        for engine in ("python", "compiled"):
+            wall = simulate(scenario, "pid", engine=engine).wall_time or 0.0
+            cost[f"pid {engine}"].append(wall / steps * 1e6)
+    best = {k: min(v) for k, v in cost.items()}
+    beyond = best["plugin"] - best["own"]
+    print(f"== plugin loop ({steps} steps, best of {repeat}; engine {run.meta['engine']})")
+    print(
+        f"trivial plugin {best['plugin']:.1f} us/step, its own code {best['own']:.2f}: "
+        f"{beyond:.1f} us/step beyond it (goal <= 15: {'met' if beyond <= 15 else 'NOT met'}); "
+        f"PID on the Python loop {best['pid python']:.1f}, compiled {best['pid compiled']:.2f} "
+        f"us/step"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0)
@@ -140,6 +193,7 @@ def main() -> None:
     )
     parser.add_argument("--whole-only", action="store_true", help="only the whole arms")
     parser.add_argument("--study-only", action="store_true", help="only the study speed-ups")
+    parser.add_argument("--plugin-only", action="store_true", help="only the plugin loop")
     args = parser.parse_args()
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={args.duration!r}"])
     simulate(apply_overrides(scenario, ["timing.duration=0.01"]), "fttpnn")  # imports
@@ -150,6 +204,9 @@ def main() -> None:
         return
     if args.whole_only:
         whole_arms(args.duration, args.repeat)
+        return
+    if args.plugin_only:
+        plugin_loop(min(args.duration, 1.0), args.repeat)
         return
     if args.study_only:
         with tempfile.TemporaryDirectory() as tmp:
@@ -192,6 +249,7 @@ def main() -> None:
 
     chain_cost(scenario, args.chain_controller, args.repeat)
     whole_arms(args.duration, args.repeat)
+    plugin_loop(min(args.duration, 1.0), args.repeat)
 
     with tempfile.TemporaryDirectory() as tmp:
         command_split(Path(tmp), args.duration)
