@@ -10,11 +10,12 @@ when the page is stale (tests/test_docs.py runs it), so the reference cannot dri
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import re
 import sys
 from pathlib import Path
+
+import generated_region
 
 from fttpnn_pin import paper_scenario
 from fttpnn_pin.scenario import SECTIONS
@@ -69,23 +70,7 @@ def generate() -> str:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="exit 1 if the page is stale")
-    args = parser.parse_args()
-    text = PAGE.read_text()
-    pattern = re.compile(re.escape(BEGIN) + ".*?" + re.escape(END), re.DOTALL)
-    if not pattern.search(text):
-        print(f"{PAGE} has no {BEGIN} ... {END} block", file=sys.stderr)
-        return 2
-    new = pattern.sub(lambda _m: generate(), text, count=1)
-    if args.check:
-        if new != text:
-            print(f"{PAGE} is stale: run scripts/scenario_docs.py", file=sys.stderr)
-            return 1
-        return 0
-    PAGE.write_text(new)
-    print(f"updated {PAGE}")
-    return 0
+    return generated_region.main(PAGE, BEGIN, END, generate, __doc__.splitlines()[0])
 
 
 if __name__ == "__main__":
