@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from fttpnn_pin.control.registry import ENTRY_POINT_GROUP
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = sorted(
     [
@@ -24,8 +26,15 @@ DOTTED = re.compile(r"\bfttpnn_pin(?:\.[A-Za-z_][A-Za-z0-9_]*)+")
 FILES = re.compile(r"\b(?:fttpnn_pin|bench|scripts|examples|tests)/[A-Za-z0-9_/.-]*[A-Za-z0-9_]")
 
 
+NOT_MODULES = {ENTRY_POINT_GROUP}
+"""Dotted names that are not modules: the entry-point group plugins declare themselves in."""
+
+
 def _resolves(dotted: str) -> bool:
-    """Whether ``dotted`` is a module, or a module followed by attribute names."""
+    """Whether ``dotted`` is a module, or a module followed by attribute names (or one of
+    :data:`NOT_MODULES`)."""
+    if dotted in NOT_MODULES:
+        return True
     parts = dotted.split(".")
     for cut in range(len(parts), 0, -1):
         try:
@@ -70,3 +79,4 @@ def test_the_check_can_fail() -> None:
     assert not _resolves("fttpnn_pin.sim.loop.simulate_everything")
     assert not _resolves("fttpnn_pin.sim.loop.Prepared.no_such_field")
     assert not _resolves("fttpnn_pin.plots_style")
+    assert not _resolves(ENTRY_POINT_GROUP + "s")
