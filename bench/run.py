@@ -136,6 +136,7 @@ class _Trivial:
 
     name = "bench_trivial"
     label = "trivial plugin (bench)"
+    last: _Trivial | None = None  # the instance the last run built (its clock is read after)
 
     def __init__(self, params: dict) -> None:
         self.own = 0.0
@@ -164,6 +165,7 @@ def plugin_loop(duration: float, repeat: int) -> None:
     for _ in range(repeat):
         run = simulate(scenario, "bench_trivial")
         cost["plugin"].append((run.wall_time or 0.0) / steps * 1e6)
+        assert _Trivial.last is not None
         cost["own"].append(_Trivial.last.own / steps * 1e6)
         for engine in ("python", "compiled"):
             wall = simulate(scenario, "pid", engine=engine).wall_time or 0.0

@@ -464,6 +464,7 @@ def test_figures_draw_a_plugin_alone_and_beside_the_paper_controllers(
     scenario = apply_overrides(paper_scenario(), ["timing.duration=0.02"])
     mine, paper, aw = (simulate(scenario, c) for c in ("mypd", "fttpnn", "fttpnn_aw"))
     assert LABELS["mypd"] == "workspace PD (mine)"
+    assert PALETTE.get("#08519c", "#08519c") == "#08519c"  # a colour passed for a key stays
     assert PALETTE["mypd"] == REGISTRY["mypd"].colour not in {PALETTE["fttpnn"], PALETTE["pid"]}
     for runs in ({"mypd": mine}, {"fttpnn_aw": aw}, {"fttpnn": paper, "mypd": mine}):
         legend = [t.get_text() for t in plot_path(runs).legends[0].get_texts()]

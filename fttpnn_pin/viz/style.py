@@ -52,7 +52,9 @@ class _PerController(Mapping[str, str]):
     then the registry as it is then — a plugin registered after this module was imported, in
     a notebook, is drawn like a built-in. A name the registry does not hold (a saved plugin
     run plotted where the plugin is not installed) gets :func:`plugin_colour`'s colour and
-    its own name: plotting never imports a user's code."""
+    its own name: plotting never imports a user's code. A key that is no controller name (not
+    an identifier, as every registered name is) is missing, so ``PALETTE.get(c, c)`` still
+    passes a colour through."""
 
     def __init__(self, fixed: dict[str, str], field: str, fallback: Callable[[str], str]) -> None:
         self._fixed, self._field, self._fallback = fixed, field, fallback
@@ -61,7 +63,11 @@ class _PerController(Mapping[str, str]):
         if key in self._fixed:
             return self._fixed[key]
         info = REGISTRY.get(key)
-        return str(getattr(info, self._field)) if info is not None else self._fallback(key)
+        if info is not None:
+            return str(getattr(info, self._field))
+        if not key.isidentifier():  # a colour given for a key ("#08519c": a sweep's member)
+            raise KeyError(key)
+        return self._fallback(key)
 
     def __iter__(self) -> Iterator[str]:
         return iter({**dict.fromkeys(REGISTRY), **dict.fromkeys(self._fixed)})
