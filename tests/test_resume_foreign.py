@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from study_helpers import TINY
 
 from fttpnn_pin import paper_scenario
 from fttpnn_pin.paper.plan import paper_plan
@@ -26,14 +27,6 @@ from fttpnn_pin.study.executors import InProcess
 from fttpnn_pin.study.expand import expand
 from fttpnn_pin.study.study_file import load_study
 
-TINY = """[study]
-name = "tiny"
-controllers = ["fttpnn", "pid"]
-seeds = 2
-duration = 0.01
-[grid]
-"actuator.torque_limit" = [200.0, 1000.0]
-"""
 ANOTHER_VERSION = "0123456789abcdef"  # the id of the same scenario run by another version
 
 

@@ -19,6 +19,7 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from study_helpers import TINY
 
 from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.study import campaign
@@ -27,14 +28,6 @@ from fttpnn_pin.study.executors import InProcess, check_workers, most_workers
 from fttpnn_pin.study.expand import expand, run_id
 from fttpnn_pin.study.study_file import ScenarioBuilder, load_study, set_keys
 
-TINY = """[study]
-name = "tiny"
-controllers = ["fttpnn", "pid"]
-seeds = 2
-duration = 0.01
-[grid]
-"actuator.torque_limit" = [200.0, 1000.0]
-"""
 CLI = [sys.executable, "-m", "fttpnn_pin", "study"]
 
 
