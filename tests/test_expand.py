@@ -213,3 +213,26 @@ def test_expanding_100000_runs_costs_a_few_trivial_loops(tmp_path: Path, draw: b
     took = time.perf_counter() - started
     assert len(runs) == n
     assert took < 40 * base, f"{took:.1f} s for {n:,} runs, {took / base:.0f} x a trivial loop"
+
+
+def test_a_plugins_runs_are_estimated_at_the_python_loops_cost(spec) -> None:
+    """Plugins run on the Python loop (issue 23's first half): the plan's estimate and its
+    line say so, whatever the installed engine."""
+    import copy
+
+    from fttpnn_pin.study.campaign import announce
+    from fttpnn_pin.study.expand import RUN_COST, STEP_COST, estimate_wall, total_steps
+
+    runs = expand(spec)
+    mine = [copy.copy(run) for run in runs]
+    for run in mine:  # the same runs, of a plugin's
+        run.controller = "mypd"
+    substeps = total_steps(runs)[1]
+    assert estimate_wall(mine, 1, "compiled") == pytest.approx(
+        substeps * STEP_COST["python"] + RUN_COST * len(runs)
+    )
+    assert estimate_wall(runs, 1, "compiled") == pytest.approx(
+        substeps * STEP_COST["compiled"] + RUN_COST * len(runs)
+    )
+    assert f"{len(runs)} plugin runs on the Python loop" in announce(mine, 2, "s", yes=True)
+    assert "plugin" not in announce(runs, 2, "s", yes=True)

@@ -43,6 +43,7 @@ from typing import Any, Protocol, TextIO, TypeVar
 import numpy as np
 
 from .._version import __version__
+from ..control.registry import CONTROLLERS
 from ..errors import ConfigError, FttpnnError
 from ..files import (
     KINDS,
@@ -267,8 +268,10 @@ def announce(runs: Sequence[StudyRun], workers: int, name: str, yes: bool) -> st
     engine = "compiled" if native_module()[0] is not None else "python"
     wall = estimate_wall(runs, workers, engine)
     steps = total_steps(runs)[0]  # each distinct timing once: no run's scenario is built
+    plugin = sum(run.controller not in CONTROLLERS for run in runs)
+    engines = f"{engine} engine" + (f"; {plugin:,} plugin runs on the Python loop" * bool(plugin))
     line = (f"{len(runs):,} runs, {steps:,} control steps, roughly {_duration(wall)} on "
-            f"{workers} worker{'s' if workers > 1 else ''} ({engine} engine)")  # fmt: skip
+            f"{workers} worker{'s' if workers > 1 else ''} ({engines})")  # fmt: skip
     if not yes and (len(runs) > LARGE_RUNS or wall > LARGE_WALL):
         raise ConfigError(
             f"study {name}: {line}, more than {LARGE_RUNS:,} runs or an estimated "

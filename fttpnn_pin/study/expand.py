@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..control.registry import controller_identity
+from ..control.registry import CONTROLLERS, controller_identity
 from ..errors import ConfigError
 from ..scenario.core import SECTIONS, Scenario, scenario_to_dict
 from ..scenario.parts import Timing
@@ -580,7 +580,11 @@ def total_steps(runs: Iterable[StudyRun]) -> tuple[int, int]:
 
 def estimate_wall(runs: Sequence[StudyRun], workers: int, engine: str) -> float:
     """A rough wall time of ``runs`` on ``workers`` processes [s]: steps x :data:`STEP_COST`
-    of ``engine`` plus :data:`RUN_COST` per run, shared evenly; within a factor of about 3
-    (docs/studies.md), since runs that diverge stop early and machines differ."""
-    substeps = total_steps(runs)[1]
-    return (substeps * STEP_COST[engine] + RUN_COST * len(runs)) / max(1, workers)
+    of ``engine`` (a plugin controller's runs: of the Python loop, which runs them) plus
+    :data:`RUN_COST` per run, shared evenly; within a factor of about 3 (docs/studies.md),
+    since runs that diverge stop early and machines differ."""
+    plugin = [run for run in runs if run.controller not in CONTROLLERS]
+    built_in = [run for run in runs if run.controller in CONTROLLERS]
+    cost = (total_steps(built_in)[1] * STEP_COST[engine]
+            + total_steps(plugin)[1] * STEP_COST["python"])  # fmt: skip
+    return (cost + RUN_COST * len(runs)) / max(1, workers)
