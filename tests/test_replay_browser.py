@@ -104,12 +104,24 @@ def test_double_pendulum_page_draws_and_moves(tmp_path: Path) -> None:
     run = synthetic_run(urdf=double_pendulum_urdf(), gravity=(0.0, 0.0, -9.81), amplitude=0.7)
     page = tmp_path / "dp.html"
     replay.write_html_replay(run, page)
+    # 1.5 s apart: the sweep's joints (periods 6 s and 3 s) never repeat their pose across
+    # 1.5 s, whatever the delay before the animation starts; 3 s apart they do (t = 0 and 3)
     early = render(page, tmp_path / "early.png", 1500)
-    late = render(page, tmp_path / "late.png", 4500)
+    late = render(page, tmp_path / "late.png", 3000)
     for shot in (early, late):
         assert_drawn(foreground_mask(shot), min_fraction=0.01, what="the meshes")
-    changed = np.abs(early - late).max(axis=2) > 0.15
-    assert changed.mean() > 0.01, changed.mean()
+    # the links themselves must move: the funnel box and the trail change with time alone
+    # (they changed 0.996 % of the frame when the links stood still)
+    links = [_warm_grey(shot) for shot in (early, late)]
+    moved = (links[0] ^ links[1]).mean() / max(links[0].mean(), links[1].mean())
+    assert moved > 0.3, moved  # measured: 1.2-1.6 across 1.5 s, 0.70 across 70 ms
+
+
+def _warm_grey(image: np.ndarray) -> np.ndarray:
+    """Pixels of the double pendulum's links (its meshes' warm grey, shaded), not the
+    funnel box's neutral grey, the green path or the purple trail."""
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return (np.abs(r - g) < 0.06) & (r > 0.35) & (r < 0.7) & (r - b > 0.04) & (r - b < 0.2)
 
 
 @browser
