@@ -39,11 +39,20 @@ string(REGEX REPLACE ".*INTERFACE_COMPILE_DEFINITIONS \"([^\"]*)\".*" "\\1" PINO
        "${_line}")
 message(STATUS "fttpnn native: Pinocchio headers ${PINOCCHIO_INCLUDE}, definitions ${PINOCCHIO_DEFINITIONS}")
 
+# NumPy's headers (the plugin law creates its arrays with NumPy's C API): the numpy build
+# requirement's, NumPy 2, whose binaries run against NumPy 1.x as well.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c "import numpy; print(numpy.get_include())"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE NUMPY_INCLUDE RESULT_VARIABLE _numpy_found)
+if(NOT _numpy_found EQUAL 0 OR NOT EXISTS "${NUMPY_INCLUDE}/numpy/arrayobject.h")
+  message(FATAL_ERROR "fttpnn native: NumPy's headers not found (pip install numpy)")
+endif()
+
 nanobind_add_module(native NB_STATIC
   src/native/arm.cpp src/native/control.cpp src/native/engine.cpp src/native/bindings.cpp)
 # The headers' include folders and compile definitions (boost.mpl sizes for its joint variant),
 # without linking: the template-instantiation definition and libraries stay out.
-target_include_directories(native PRIVATE "${PINOCCHIO_INCLUDE}")
+target_include_directories(native PRIVATE "${PINOCCHIO_INCLUDE}" "${NUMPY_INCLUDE}")
 target_link_libraries(native PRIVATE Eigen3::Eigen)
 target_compile_definitions(native PRIVATE ${PINOCCHIO_DEFINITIONS})
 # No -march=native and no fast-math: the same bytes on every machine of an architecture.

@@ -215,24 +215,36 @@ def test_expanding_100000_runs_costs_a_few_trivial_loops(tmp_path: Path, draw: b
     assert took < 40 * base, f"{took:.1f} s for {n:,} runs, {took / base:.0f} x a trivial loop"
 
 
-def test_a_plugins_runs_are_estimated_at_the_python_loops_cost(spec) -> None:
-    """Plugins run on the Python loop (issue 23's first half): the plan's estimate and its
-    line say so, whatever the installed engine."""
+def test_a_plugins_runs_are_estimated_with_a_guess_for_its_code(spec) -> None:
+    """A plugin runs on the installed engine, which calls it each control period: the plan
+    adds a guess for the plugin's own code per step, and its line says the guess."""
     import copy
 
     from fttpnn_pin.study.campaign import announce
-    from fttpnn_pin.study.expand import RUN_COST, STEP_COST, estimate_wall, total_steps
+    from fttpnn_pin.study.expand import (
+        PLUGIN_STEP_COST,
+        RUN_COST,
+        STEP_COST,
+        estimate_wall,
+        total_steps,
+    )
 
     runs = expand(spec)
     mine = [copy.copy(run) for run in runs]
     for run in mine:  # the same runs, of a plugin's
         run.controller = "mypd"
-    substeps = total_steps(runs)[1]
-    assert estimate_wall(mine, 1, "compiled") == pytest.approx(
-        substeps * STEP_COST["python"] + RUN_COST * len(runs)
+    steps, substeps = total_steps(runs)
+    for engine in ("compiled", "python"):
+        assert estimate_wall(mine, 1, engine) == pytest.approx(
+            substeps * STEP_COST[engine] + steps * PLUGIN_STEP_COST + RUN_COST * len(runs)
+        )
+        assert estimate_wall(runs, 1, engine) == pytest.approx(
+            substeps * STEP_COST[engine] + RUN_COST * len(runs)
+        )
+    assert estimate_wall(mine + runs, 2, "compiled") == pytest.approx(
+        (estimate_wall(mine, 1, "compiled") + estimate_wall(runs, 1, "compiled")) / 2
     )
-    assert estimate_wall(runs, 1, "compiled") == pytest.approx(
-        substeps * STEP_COST["compiled"] + RUN_COST * len(runs)
+    assert f"{len(runs)} plugin runs, their code guessed at 20 us a step" in announce(
+        mine, 2, "s", yes=True
     )
-    assert f"{len(runs)} plugin runs on the Python loop" in announce(mine, 2, "s", yes=True)
     assert "plugin" not in announce(runs, 2, "s", yes=True)

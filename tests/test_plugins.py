@@ -1,7 +1,7 @@
-"""Plugin controllers (issue 23, the Python half): the protocol as the issue writes it, the
-registry, the scenario's [controllers.<name>] tables, the command line, the errors, and the
-example package examples/plugin installed and run through simulate, compare, a study and
-replay.
+"""Plugin controllers (issue 23): the protocol as the issue writes it, the registry, the
+scenario's [controllers.<name>] tables, the command line, the errors, and the example package
+examples/plugin installed and run through simulate (on both engines), compare, a study and
+replay. tests/test_plugin_engine.py holds the compiled plant loop to the Python one.
 
 The example is installed with ``pip install --no-deps --target <tmp>`` (a real build of its
 pyproject: the entry point is the one pip writes) and put on PYTHONPATH for the commands this
@@ -37,6 +37,7 @@ from fttpnn_pin.scenario.core import (
     scenario_to_dict,
 )
 from fttpnn_pin.scenario.resolve import arm_for
+from fttpnn_pin.sim.engine import native_module
 from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.setup import prepare
 from fttpnn_pin.study.expand import expand, run_id, scenario_hash
@@ -46,6 +47,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = ROOT / "examples" / "plugin"
 CLI = [sys.executable, "-m", "fttpnn_pin.cli"]
 SHORT = ("--duration", "0.02")
+# what --engine auto runs a plugin on: the compiled plant loop, when it is installed
+ENGINE = "compiled" if native_module()[0] is not None else "python"
 
 
 @pytest.fixture
@@ -65,7 +68,7 @@ def test_the_issue_form_runs_and_its_table_reaches_the_constructor(mypd: type) -
         ["timing.duration=0.005", "controllers.mypd.kp=900", "controllers.mypd.kd=7.5"],
     )
     run = simulate(scenario, "mypd")
-    assert run.meta["engine"] == "python"
+    assert run.meta["engine"] == ENGINE
     assert run.meta["plugin"]["distribution"] == "none"
     assert run.meta["scenario"]["controllers"] == {"mypd": {"kp": 900, "kd": 7.5}}
     # every command is J^T (kp e + kd de) with the table's gains, at the logged state
@@ -186,7 +189,7 @@ def test_the_example_runs_through_simulate(installed: dict[str, str], tmp_path: 
     assert done.returncode == 0, done.stderr
     run = load_run(tmp_path / "one" / "run.npz")
     meta = run.meta
-    assert meta["controller"] == "ge_nn" and meta["engine"] == "python"
+    assert meta["controller"] == "ge_nn" and meta["engine"] == ENGINE
     assert meta["plugin"]["distribution"] == "fttpnn-ge-nn"
     assert meta["plugin"]["version"] == "0.1.0"
     assert meta["scenario"]["controllers"] == {"ge_nn": {"K": 45}}
@@ -334,12 +337,21 @@ def test_debug_shows_the_plugins_traceback(bad: dict[str, str], tmp_path: Path) 
     )
 
 
-def test_the_compiled_engine_refuses_a_plugin(installed: dict[str, str], tmp_path: Path) -> None:
-    done = _cli(installed, tmp_path, "simulate", "--controller", "ge_nn", "--engine", "compiled",
-                *SHORT)  # fmt: skip
-    assert done.returncode == 2
-    assert "the compiled plant loop for plugins is not built yet" in done.stderr
-    assert len(done.stderr.strip().splitlines()) == 1
+@pytest.mark.skipif(ENGINE == "python", reason="the compiled engine is not installed")
+def test_the_installed_example_runs_alike_on_both_engines(
+    installed: dict[str, str], tmp_path: Path
+) -> None:
+    runs = {}
+    for engine in ("compiled", "python"):
+        done = _cli(installed, tmp_path, "simulate", "--controller", "ge_nn", "--engine", engine,
+                    *SHORT, "--out", engine)  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        runs[engine] = load_run(tmp_path / engine / "run.npz")
+    a, b = runs["python"], runs["compiled"]
+    assert (a.meta["engine"], b.meta["engine"]) == ("python", "compiled")
+    for key in ("q", "dq", "tau", "signal_s", "signal_gx_hat"):
+        scale = float(np.abs(a.arrays[key]).max())
+        assert float(np.abs(a.arrays[key] - b.arrays[key]).max()) <= 1e-12 * scale, key
 
 
 def test_a_failing_plugin_is_a_failed_row_of_a_study(bad: dict[str, str], tmp_path: Path) -> None:

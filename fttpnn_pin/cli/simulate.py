@@ -70,8 +70,8 @@ def add_run_options(parser: argparse.ArgumentParser, command: str) -> None:
         "--engine",
         choices=ENGINES,
         default="auto",
-        help="compiled (C++), python (the reference loop) or auto (compiled if installed; "
-        "a plugin controller runs on the Python loop)",
+        help="compiled (C++; a plugin controller is called from it each period), python "
+        "(the reference loop) or auto (compiled if installed)",
     )
     parser.add_argument(
         "--debug",

@@ -5,8 +5,8 @@ scenario table ``[controllers.<name>]`` as a plain dict, ``start(setup)`` and
 ``torque(m) -> tau`` (:class:`PluginController`; docs/your-controller.md). It is called once
 per control period with the one :class:`~fttpnn_pin.control.base.Measurement` record every
 built-in law reads, and returns the joint torque to hold over the period: nothing in it
-knows which loop calls it, so the compiled plant loop (issue 23's second half) can call the
-same object between its C++ periods.
+knows which loop calls it: the compiled plant loop calls the same object between its C++
+periods (:mod:`fttpnn_pin.sim.loop`), the Python loop between its Python ones.
 
 :class:`PluginAdapter` makes one a :class:`~fttpnn_pin.control.base.Controller` the loops
 run: it checks every torque (shape (n,), finite), turns anything the plugin raises into a
@@ -20,7 +20,7 @@ import hashlib
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NoReturn, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -167,23 +167,44 @@ class PluginAdapter:
     def torque(self, s: Measurement) -> np.ndarray:
         """The plugin's torque at ``s``, checked (shape (n,), finite) [N m].
 
-        The call and the checks cost about 1.5 us (measured 2026-12-17 with a plugin
-        returning a held array, against 0.1 us for the bare call); a message is formatted
-        only for a failure: the compiled plugin loop will have 15 us a step for all of it.
+        The Python loop's call; the compiled loop (``fttpnn_pin.sim.native.PythonLaw``) calls
+        the plugin's own ``torque`` and the same pieces, :meth:`failed`, :meth:`checked` and
+        :meth:`log_signals`, checking a float64 array of shape (n,) itself.
         """
         try:
             value = self.plugin.torque(s)
-        except FttpnnError:
-            raise
         except Exception as exc:
-            raise PluginError(
-                f"controller plugin '{self.name}': torque() at t = {s.t:.6g} s raised "
-                f"{type(exc).__name__}: {exc}"
-            ) from exc
-        tau = self._checked(value, s.t, "torque()")
+            self.failed(exc, s.t)
+        tau = self.checked(value, s.t)
         if self._signals is not None:
-            self._log(self._call("signals()", self._signals), s.t)
+            self.log_signals(s.t)
         return tau
+
+    @property
+    def has_signals(self) -> bool:
+        """Whether the plugin gives ``signals()`` to log after every torque."""
+        return self._signals is not None
+
+    def failed(self, exc: BaseException, t: float) -> NoReturn:
+        """Raise what the plugin's ``torque()`` raising ``exc`` at ``t`` [s] becomes: a
+        :class:`PluginError` naming the plugin (``exc`` its cause); the package's own errors
+        and what is not an ``Exception`` (KeyboardInterrupt) as they are."""
+        if isinstance(exc, FttpnnError) or not isinstance(exc, Exception):
+            raise exc
+        raise PluginError(
+            f"controller plugin '{self.name}': torque() at t = {t:.6g} s raised "
+            f"{type(exc).__name__}: {exc}"
+        ) from exc
+
+    def checked(self, value: Any, t: float) -> np.ndarray:
+        """``torque()``'s ``value`` at ``t`` [s] as a new float array (the plugin may reuse
+        its own), or a :class:`PluginError`."""
+        return self._checked(value, t, "torque()")
+
+    def log_signals(self, t: float) -> None:
+        """Read the plugin's ``signals()`` after its torque at ``t`` [s] and log them."""
+        assert self._signals is not None, "log_signals() of a plugin without signals()"
+        self._log(self._call("signals()", self._signals), t)
 
     def _checked(self, value: Any, t: float, what: str) -> np.ndarray:
         """``value`` as a new float array (the plugin may reuse its own), or a PluginError."""

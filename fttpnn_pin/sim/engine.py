@@ -138,7 +138,9 @@ def control_spec(
     arm, the null-space term the loop adds to every law's torque)."""
     info = controller_info(name)
     spec = module.ControlSpec()
-    spec.kind = getattr(module.Kind, info.section)
+    # a plugin's torque comes from its Python law (loop._python_law): the engine adds the rest
+    section = "external" if info.plugin is not None else info.section
+    spec.kind = getattr(module.Kind, section)
     if info.name == "fttpnn_aw" and torque_limit is not None and np.any(np.isfinite(torque_limit)):
         spec.freeze_limit = np.asarray(torque_limit, dtype=float).tolist()
     if info.section == "fttpnn":

@@ -25,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from .._version import __version__
-from ..control.base import Reference
+from ..control.base import Measurement, Reference
 from ..control.measurement import ReferenceRows, measure
+from ..control.plugins import PluginAdapter
 from ..control.registry import controller_info
 from ..errors import ConfigError, SimulationDiverged
 from ..model.arm import Arm
@@ -72,15 +73,24 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
     Args:
         engine: ``auto``, ``compiled`` or ``python`` (:func:`fttpnn_pin.sim.engine.select`).
     """
-    plugin = controller_info(run.controller_name).plugin
-    if plugin is not None and engine == "compiled":
+    plugin = controller_info(run.controller_name).plugin is not None
+    continuous = run.scenario.timing.mode == "continuous"
+    if plugin and continuous and engine == "compiled":
         raise ConfigError(
-            f"controller plugin '{run.controller_name}' runs on the Python loop: the compiled "
-            "plant loop for plugins is not built yet; use --engine auto or python",
+            f"controller plugin '{run.controller_name}': the compiled continuous loop runs "
+            "the package's own laws only; a plugin's continuous form runs on the Python loop: "
+            "use --engine auto or python",
             key="engine",
         )
-    # a plugin is Python: auto runs it on the Python loop, without the not-installed notice
-    module = None if plugin is not None else select(engine)
+    module = None if plugin and continuous else select(engine)
+    if module is not None and plugin and not hasattr(module.Kind, "external"):
+        if engine == "compiled":  # an engine built before plugins could run in it
+            raise ConfigError(
+                "the installed compiled engine cannot call a controller plugin: rebuild it "
+                "(pip install -e .) or use --engine python",
+                key="engine",
+            )
+        module = None
     if module is not None and not _engine_fits(module, run.arm):
         # an engine built before whole arms (n = m position tasks only), or a longer arm
         # than its fixed-size matrices hold: the Python loop runs it, or the request is refused
@@ -93,7 +103,7 @@ def run_loop(run: Prepared, progress: ProgressFn | None = None, engine: str = "a
                 key="engine",
             )
         module = None
-    if run.scenario.timing.mode == "continuous":
+    if continuous:
         if module is not None:
             return _native_continuous(run, module, progress)
         log, info = python_continuous(run, progress)
@@ -144,6 +154,7 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
         disturbance=real.disturbance,
         q0=run.q0,
         dq0=run.dq0,
+        law=_python_law(module, run) if controller_info(run.controller_name).plugin else None,
     )
     chunk = max(1, steps // 100)
     started = time.perf_counter()
@@ -162,6 +173,25 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
     if progress is not None:
         progress(1.0)
     return LoopResult(log, joint_damping(run.arm), payload_step, wall, {"engine": "compiled"})
+
+
+def _python_law(module: ModuleType, run: Prepared) -> Any:
+    """A plugin's law for the compiled loop: the engine builds the same
+    :class:`~fttpnn_pin.control.base.Measurement` each period as :func:`_python_loop` (its
+    fields named here, checked there), calls the plugin's ``torque`` and does what
+    :meth:`~fttpnn_pin.control.plugins.PluginAdapter.torque` does around it, with its pieces."""
+    ref, arm, rows, adapter = run.reference, run.arm, ReferenceRows(run.reference), run.controller
+    assert isinstance(adapter, PluginAdapter)
+    return module.PythonLaw(
+        call=adapter.plugin.torque,
+        checked=adapter.checked,
+        failed=adapter.failed,
+        signals=adapter.log_signals if adapter.has_signals else None,
+        record=Measurement,
+        fields=[field.name for field in dataclasses.fields(Measurement)],
+        t=ref.t, xd=ref.xd, dxd=ref.dxd, ddxd=ref.ddxd, beta=rows.beta, beta_dot=rows.beta_dot,
+        n=arm.n, m=arm.m,
+    )  # fmt: skip
 
 
 def _native_continuous(

@@ -63,7 +63,7 @@ from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSumm
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
 from ..values import type_hints
 from .executors import DaskExecutor, InProcess, LocalPool, Task
-from .expand import StudyRun, estimate_wall, expand, scenario_hash, total_steps
+from .expand import PLUGIN_STEP_COST, StudyRun, estimate_wall, expand, scenario_hash, total_steps
 from .progress import RunProgress
 from .render import Table, to_markdown
 from .study_file import StudySpec
@@ -269,7 +269,8 @@ def announce(runs: Sequence[StudyRun], workers: int, name: str, yes: bool) -> st
     wall = estimate_wall(runs, workers, engine)
     steps = total_steps(runs)[0]  # each distinct timing once: no run's scenario is built
     plugin = sum(run.controller not in CONTROLLERS for run in runs)
-    engines = f"{engine} engine" + (f"; {plugin:,} plugin runs on the Python loop" * bool(plugin))
+    guess = f"; {plugin:,} plugin runs, their code guessed at {PLUGIN_STEP_COST * 1e6:g} us a step"
+    engines = f"{engine} engine" + guess * bool(plugin)
     line = (f"{len(runs):,} runs, {steps:,} control steps, roughly {_duration(wall)} on "
             f"{workers} worker{'s' if workers > 1 else ''} ({engines})")  # fmt: skip
     if not yes and (len(runs) > LARGE_RUNS or wall > LARGE_WALL):

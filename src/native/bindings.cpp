@@ -10,6 +10,14 @@
 #include <nanobind/stl/variant.h>
 #include <nanobind/stl/vector.h>
 
+// NumPy's C API for the plugin law's fresh arrays (PyArray_SimpleNew: a fifth of what a call
+// of numpy.empty costs); built against NumPy 2's headers, which serve NumPy 1.x too.
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#define PY_ARRAY_UNIQUE_SYMBOL fttpnn_native_ARRAY_API
+#include <numpy/arrayobject.h>
+
+#include <array>
+#include <cmath>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -88,11 +96,138 @@ Outputs outputs(const OutputArrays& o, int64_t rows, int64_t model_rows, int n, 
   return out;
 }
 
+// A plugin's law in the compiled loop (issue 23): each control period it builds the record
+// every controller reads, fttpnn_pin.control.base.Measurement, as
+// fttpnn_pin.control.measurement.measure does on the Python loop: fresh arrays for the
+// measured q, dq, their kinematics x, dx, J, Jdot and the error e, de (a plugin may keep
+// them: nothing writes into them again), row views of the reference for x_d, its
+// derivatives and the funnel's bounds, t a row of the reference's t. It calls the plugin's
+// own `torque` and does what fttpnn_pin.control.plugins.PluginAdapter.torque does around
+// it: an exception goes to the adapter's `failed` (which raises the PluginError), a float64
+// array of shape (n,) with finite numbers is taken here, anything else goes to the adapter's
+// `checked` (which converts it, or raises the error naming the problem), then `signals`.
+// It runs with the GIL held: advance() keeps it for an external law.
+class PythonLaw {
+ public:
+  PythonLaw(nb::object call, nb::object checked, nb::object failed, nb::object signals,
+            nb::type_object record, const std::vector<std::string>& fields, nb::object t,
+            nb::object xd, nb::object dxd, nb::object ddxd, nb::object beta,
+            nb::object beta_dot, int n, int m)
+      : call_(std::move(call)),
+        checked_(std::move(checked)),
+        failed_(std::move(failed)),
+        signals_(std::move(signals)),
+        record_(std::move(record)),
+        reference_{std::move(t), std::move(xd), std::move(dxd), std::move(ddxd),
+                   std::move(beta), std::move(beta_dot)},
+        n_(n),
+        m_(m),
+        no_args_(nb::steal(PyTuple_New(0))) {
+    // the record's fields, in the order operator() fills them
+    static const char* const kFields[] = {"t",  "q",    "dq",   "x",        "dx",
+                                          "J",  "Jdot", "xd",   "dxd",      "ddxd",
+                                          "beta", "beta_dot", "e", "de"};
+    if (fields.size() != std::size(kFields))
+      throw std::invalid_argument("engine: the Measurement record's fields changed");
+    for (size_t i = 0; i < fields.size(); ++i) {
+      if (fields[i] != kFields[i])
+        throw std::invalid_argument("engine: the Measurement record's field '" + fields[i] +
+                                    "' is not the engine's '" + kFields[i] + "'");
+      keys_[i] = nb::steal(PyUnicode_InternFromString(kFields[i]));
+    }
+  }
+
+  void operator()(int64_t k, const Measured& s, const Vec& e, const Vec& de, Vec& tau) {
+    std::array<nb::object, 14> values;
+    for (size_t i = 0; i < reference_.size(); ++i) {
+      nb::object row = nb::steal(PySequence_GetItem(reference_[i].ptr(), k));
+      if (!row.is_valid()) throw nb::python_error();
+      // t, q, dq, x, dx, J, Jdot | xd, dxd, ddxd, beta, beta_dot | e, de
+      values[i == 0 ? 0 : 6 + i] = std::move(row);
+    }
+    values[1] = vector(s.q);
+    values[2] = vector(s.dq);
+    values[3] = vector(s.x);
+    values[4] = vector(s.dx);
+    values[5] = matrix(s.J);
+    values[6] = matrix(s.Jdot);
+    values[12] = vector(e);
+    values[13] = vector(de);
+    // object.__new__ and the fields straight into its __dict__: what the frozen dataclass's
+    // __init__ does with object.__setattr__, at a tenth of its 4-5 us
+    auto* type = reinterpret_cast<PyTypeObject*>(record_.ptr());
+    nb::object record = nb::steal(PyBaseObject_Type.tp_new(type, no_args_.ptr(), nullptr));
+    if (!record.is_valid()) throw nb::python_error();
+    nb::object dict = nb::steal(PyObject_GenericGetDict(record.ptr(), nullptr));
+    if (!dict.is_valid()) throw nb::python_error();
+    for (size_t i = 0; i < values.size(); ++i)
+      if (PyDict_SetItem(dict.ptr(), keys_[i].ptr(), values[i].ptr()) != 0)
+        throw nb::python_error();
+    nb::object out;
+    try {
+      out = call_(record);
+    } catch (nb::python_error& error) {
+      failed_(error.value(), values[0]);  // raises: thrown on as a new nb::python_error
+      throw std::logic_error("engine: the plugin adapter's failed() returned");
+    }
+    if (!take(out, tau)) {
+      nb::object converted = checked_(out, values[0]);  // or it raises the PluginError
+      if (!take(converted, tau))
+        throw std::logic_error("engine: the plugin adapter's checked() gave no (n,) float64");
+    }
+    if (!signals_.is_none()) signals_(values[0]);
+  }
+
+ private:
+  // The torque from `out` when it is a float64 array of shape (n,) with finite numbers (what
+  // the adapter's checks let through unchanged); false, and tau untouched, otherwise.
+  bool take(const nb::object& out, Vec& tau) const {
+    if (!PyArray_Check(out.ptr())) return false;  // the adapter converts it or names why not
+    auto* array = reinterpret_cast<PyArrayObject*>(out.ptr());
+    if (PyArray_TYPE(array) != NPY_DOUBLE || PyArray_NDIM(array) != 1 ||
+        PyArray_DIM(array, 0) != n_ || !PyArray_ISCARRAY_RO(array) ||
+        PyArray_ISBYTESWAPPED(array))
+      return false;
+    const auto* p = static_cast<const double*>(PyArray_DATA(array));
+    for (int i = 0; i < n_; ++i)
+      if (!std::isfinite(p[i])) return false;
+    for (int i = 0; i < n_; ++i) tau[i] = p[i];
+    return true;
+  }
+  // A fresh float64 array of `rows` x `cols` (cols 0: a vector), and where its numbers go.
+  double* fresh(npy_intp rows, npy_intp cols, nb::object& array) const {
+    npy_intp shape[2] = {rows, cols};
+    array = nb::steal(PyArray_SimpleNew(cols == 0 ? 1 : 2, shape, NPY_DOUBLE));
+    if (!array.is_valid()) throw nb::python_error();
+    return static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(array.ptr())));
+  }
+  nb::object vector(const Vec& v) const {
+    nb::object array;
+    double* p = fresh(v.size(), 0, array);
+    for (int i = 0; i < v.size(); ++i) p[i] = v[i];
+    return array;
+  }
+  nb::object matrix(const Mat& a) const {  // Eigen's column-major into numpy's row-major
+    nb::object array;
+    double* p = fresh(m_, n_, array);
+    for (int i = 0; i < m_; ++i)
+      for (int j = 0; j < n_; ++j) p[i * n_ + j] = a(i, j);
+    return array;
+  }
+
+  nb::object call_, checked_, failed_, signals_, record_;
+  std::array<nb::object, 6> reference_;  // t, xd, dxd, ddxd, beta, beta_dot (per coordinate)
+  int n_, m_;
+  nb::object no_args_;
+  std::array<nb::object, 14> keys_;
+};
+
 // Keeps the arrays alive as long as the run that writes into them.
 struct PySampledRun {
   GridArrays grid;
   OutputArrays out;
   Optional q_noise, dq_noise, disturbance;
+  nb::object law;  // a PythonLaw, or None
   std::unique_ptr<SampledRun> run;
 };
 
@@ -104,6 +239,7 @@ nb::tuple status_tuple(const Status& s) {
 
 NB_MODULE(native, mod) {
   mod.doc() = "The compiled closed loop of fttpnn-pin (see fttpnn_pin.sim.engine).";
+  if (PyArray_ImportNumPyAPI() < 0) throw nb::python_error();
   // the most joints an arm may have here (arm.hpp): a longer arm runs the Python loop
   mod.attr("MAX_DOF") = kMaxDof;
 
@@ -175,7 +311,8 @@ NB_MODULE(native, mod) {
       .value("fttpnn", Kind::Fttpnn)
       .value("pid", Kind::Pid)
       .value("robust", Kind::Robust)
-      .value("ctc", Kind::Ctc);
+      .value("ctc", Kind::Ctc)
+      .value("external", Kind::External);
 
   nb::class_<ControlSpec>(mod, "ControlSpec")
       .def(nb::init<>())
@@ -322,6 +459,13 @@ NB_MODULE(native, mod) {
         return std::make_tuple(xd, dxd, ddxd, beta, beta_dot);
       });
 
+  nb::class_<PythonLaw>(mod, "PythonLaw")
+      .def(nb::init<nb::object, nb::object, nb::object, nb::object, nb::type_object,
+                    const std::vector<std::string>&, nb::object, nb::object, nb::object,
+                    nb::object, nb::object, nb::object, int, int>(),
+           "call"_a, "checked"_a, "failed"_a, "signals"_a.none(), "record"_a, "fields"_a,
+           "t"_a, "xd"_a, "dxd"_a, "ddxd"_a, "beta"_a, "beta_dot"_a, "n"_a, "m"_a);
+
   nb::class_<PySampledRun>(mod, "SampledRun")
       .def(
           "__init__",
@@ -331,7 +475,7 @@ NB_MODULE(native, mod) {
              Array dq, Array tau, Array x, Array dx, Array hx_true, Array cx_true,
              Array gx_true, Optional tau_cmd, Optional eps, Optional hx_hat, Optional cx_hat,
              Optional gx_hat, Optional q_noise, Optional dq_noise, Optional disturbance,
-             const VecX& q0, const VecX& dq0) {
+             const VecX& q0, const VecX& dq0, nb::object law) {
             new (self) PySampledRun();
             const int n = nominal->n(), m = nominal->m();
             const int64_t rows = loop.steps + 1;
@@ -351,22 +495,32 @@ NB_MODULE(native, mod) {
             l.q_noise = rows_of(q_noise, rows, n, "q_noise");
             l.dq_noise = rows_of(dq_noise, rows, n, "dq_noise");
             l.disturbance = rows_of(disturbance, rows, n, "disturbance");
+            ExternalLaw external;
+            if (!law.is_none()) {
+              PythonLaw* python = nb::cast<PythonLaw*>(law);
+              external = [python](int64_t k, const Measured& s, const Vec& e, const Vec& de,
+                                  Vec& tau) { (*python)(k, s, e, de, tau); };
+              self->law = law;
+            }
             self->run = std::make_unique<SampledRun>(
                 plant, nominal, payload, control, ref, l,
-                outputs(self->out, rows, model_rows, n, m), to_vec(q0), to_vec(dq0));
+                outputs(self->out, rows, model_rows, n, m), to_vec(q0), to_vec(dq0),
+                std::move(external));
           },
           "plant"_a, "nominal"_a, "payload"_a.none(), "control"_a, "loop"_a, "xd"_a, "dxd"_a,
           "ddxd"_a, "beta"_a, "beta_dot"_a, "beta_rot"_a.none(),
           "beta_rot_dot"_a.none(), "q"_a, "dq"_a, "tau"_a, "x"_a, "dx"_a, "hx_true"_a,
           "cx_true"_a, "gx_true"_a, "tau_cmd"_a.none(), "eps"_a.none(), "hx_hat"_a.none(),
           "cx_hat"_a.none(), "gx_hat"_a.none(), "q_noise"_a.none(), "dq_noise"_a.none(),
-          "disturbance"_a.none(), "q0"_a, "dq0"_a, nb::keep_alive<1, 2>(),
+          "disturbance"_a.none(), "q0"_a, "dq0"_a, "law"_a = nb::none(), nb::keep_alive<1, 2>(),
           nb::keep_alive<1, 3>(), nb::keep_alive<1, 4>())
       .def(
           "advance",
           [](PySampledRun& self, int64_t until) {
             Status s;
-            {
+            if (!self.law.is_none()) {  // a Python law runs every period: the GIL stays
+              s = self.run->advance(until);
+            } else {
               nb::gil_scoped_release release;  // other Python threads may run meanwhile
               s = self.run->advance(until);
             }

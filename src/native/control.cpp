@@ -186,6 +186,8 @@ void Controller::sampled(const RefPoint& ref, const Measured& s, double dt, Vec&
       tau.noalias() = s.J.transpose() * tau_x_;
       return;
     }
+    case Kind::External:
+      throw std::logic_error("engine: an external law's torque comes from SampledRun's law");
     default:
       continuous(ref, s, nullptr, tau, nullptr);
   }
@@ -241,6 +243,8 @@ void Controller::continuous(const RefPoint& ref, const Measured& s, const double
       for (int i = 0; i < n_; ++i) tau[i] += spec_.damping[i] * s.dq[i];
       return;
     }
+    case Kind::External:
+      throw std::logic_error("engine: the continuous loop runs the engine's own laws only");
   }
 }
 

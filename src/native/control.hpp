@@ -19,7 +19,9 @@
 
 namespace fttpnn {
 
-enum class Kind { Fttpnn = 0, Pid = 1, Robust = 2, Ctc = 3 };
+// External: a law outside the engine (a Python plugin, SampledRun's ExternalLaw) computes the
+// torque; the Controller then only adds the null-space term (it has no law of its own).
+enum class Kind { Fttpnn = 0, Pid = 1, Robust = 2, Ctc = 3, External = 4 };
 
 struct ControlSpec {
   Kind kind = Kind::Fttpnn;

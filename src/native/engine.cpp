@@ -80,11 +80,12 @@ void CircleFunnel::at(double t, double* xd, double* dxd, double* ddxd, double& b
 
 SampledRun::SampledRun(Arm* plant, Arm* nominal, Arm* payload, const ControlSpec& control,
                        const GridReference& ref, const Loop& loop, const Outputs& out,
-                       const Vec& q0, const Vec& dq0)
+                       const Vec& q0, const Vec& dq0, ExternalLaw law)
     : plant_(plant),
       nominal_(nominal),
       payload_(payload),
       ctrl_(control, nominal->n(), nominal->m(), nominal),
+      law_(std::move(law)),
       ref_(ref),
       loop_(loop),
       out_(out),
@@ -95,6 +96,8 @@ SampledRun::SampledRun(Arm* plant, Arm* nominal, Arm* payload, const ControlSpec
       tau_prev_(Vec::Zero(nominal->n())),
       beta_(nominal->m()),
       beta_dot_(nominal->m()) {
+  if ((control.kind == Kind::External) != static_cast<bool>(law_))
+    throw std::invalid_argument("engine: an external law goes with Kind::External, and only");
   if (nominal->pose() && (ref.beta_rot == nullptr || ref.beta_rot_dot == nullptr))
     throw std::invalid_argument("engine: a pose task needs the rotational funnel beta_rot");
   sensed_ = loop.delay > 0 || loop.q_quantum > 0.0 || loop.q_noise != nullptr ||
@@ -174,6 +177,20 @@ void SampledRun::record_model(int64_t k) {
   }
 }
 
+void SampledRun::command(const RefPoint& ref, const Measured& s) {
+  if (law_) {
+    // e and de as fttpnn_pin.control.measurement.measure builds them
+    nominal_->task_error(ref.xd, s.x, e_);
+    de_.resize(m_);
+    for (int i = 0; i < m_; ++i) de_[i] = ref.dxd[i] - s.dx[i];
+    tau_cmd_.resize(n_);
+    law_(k_, s, e_, de_, tau_cmd_);
+  } else {
+    ctrl_.sampled(ref, s, loop_.dt, tau_cmd_);
+  }
+  ctrl_.nullspace(s, tau_cmd_);
+}
+
 Status SampledRun::advance(int64_t until) {
   Status st;
   const int64_t last = loop_.steps;
@@ -196,13 +213,9 @@ Status SampledRun::advance(int64_t until) {
                        beta_dot_.data()};
     // the law, then (n > m) the posture in its null space, both on the measured state
     if (sensed_) {
-      const Measured measured{qm_, dqm_, xm_, dxm_, Jm_, Jdotm_};
-      ctrl_.sampled(ref, measured, loop_.dt, tau_cmd_);
-      ctrl_.nullspace(measured, tau_cmd_);
+      command(ref, Measured{qm_, dqm_, xm_, dxm_, Jm_, Jdotm_});
     } else {
-      const Measured measured{q_, dq_, x_, dx_, J_, Jdot_};
-      ctrl_.sampled(ref, measured, loop_.dt, tau_cmd_);
-      ctrl_.nullspace(measured, tau_cmd_);
+      command(ref, Measured{q_, dq_, x_, dx_, J_, Jdot_});
     }
     tau_ = tau_cmd_;
     // The actuator chain, as fttpnn_pin.sim.loop.actuate: rate limit (against the previous

@@ -14,6 +14,7 @@
 #include "control.hpp"
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace fttpnn {
@@ -90,11 +91,20 @@ struct Status {
   int64_t accepted = 0, rejected = 0, evaluations = 0;  // continuous mode
 };
 
+// A law outside the engine (a user's Python controller, issue 23): called once per control
+// period k with what the engine's own laws read (the measurement, and the task error e and
+// its rate de at it), it writes the commanded torque (n). Everything else stays here: the
+// sensor, the null-space term after it, the actuator chain, the guards, RK4 on ABA and the
+// recording. It may throw; the run then stops and the exception reaches advance()'s caller.
+using ExternalLaw =
+    std::function<void(int64_t k, const Measured& s, const Vec& e, const Vec& de, Vec& tau)>;
+
 class SampledRun {
  public:
+  // `law`: empty for the engine's own law `control.kind`; set with Kind::External.
   SampledRun(Arm* plant, Arm* nominal, Arm* payload, const ControlSpec& control,
              const GridReference& ref, const Loop& loop, const Outputs& out, const Vec& q0,
-             const Vec& dq0);
+             const Vec& dq0, ExternalLaw law = {});
   // Run control instants up to `until` (exclusive; the last instant is `steps`).
   Status advance(int64_t until);
 
@@ -102,11 +112,15 @@ class SampledRun {
   void measure(int64_t k);
   void plant_period(const Vec& tau, int64_t k);
   void record_model(int64_t k);
+  // The commanded torque at t_k from the measurement: the engine's law, or the external one.
+  void command(const RefPoint& ref, const Measured& s);
 
   Arm* plant_;
   Arm* nominal_;
   Arm* payload_;
   Controller ctrl_;
+  ExternalLaw law_;
+  Vec e_, de_;  // the task error at the measurement, for the external law
   GridReference ref_;
   Loop loop_;
   Outputs out_;
