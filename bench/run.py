@@ -33,7 +33,9 @@ Prints, in one run:
    against the compiled loop's own time in it;
 7. a plugin controller's loop (``--plugin-only``: that alone; issue 23's goal: at most
    15 us a step beyond the plugin's own code): a trivial plugin (zero torque, its own time
-   clocked inside it) against the built-in PID on the Python loop and on the compiled one.
+   clocked inside it) on the compiled plant loop and on the Python one, against the built-in
+   PID on both; the compiled plugin loop's step beyond the plugin, and beyond the compiled
+   PID's (the call into Python and the record it gets).
 """
 
 from __future__ import annotations
@@ -153,31 +155,37 @@ class _Trivial:
 
 
 def plugin_loop(duration: float, repeat: int) -> None:
-    """Print a trivial plugin's cost per step beyond its own code, against PID on the same
-    (Python) loop and on the compiled one (fastest of ``repeat``, the three alternated)."""
+    """Print a trivial plugin's cost per step beyond its own code on both engines, against
+    PID on both (fastest of ``repeat``, the four alternated)."""
     from fttpnn_pin.control import register_controller
 
     if "bench_trivial" not in REGISTRY:
         register_controller(_Trivial)
     scenario = apply_overrides(paper_scenario(), [f"timing.duration={duration!r}"])
     steps = scenario.timing.steps
-    cost: dict[str, list[float]] = {"plugin": [], "own": [], "pid python": [], "pid compiled": []}
+    cost: dict[str, list[float]] = {}
     for _ in range(repeat):
-        run = simulate(scenario, "bench_trivial")
-        cost["plugin"].append((run.wall_time or 0.0) / steps * 1e6)
-        assert _Trivial.last is not None
-        cost["own"].append(_Trivial.last.own / steps * 1e6)
-        for engine in ("python", "compiled"):
+        for engine in ("compiled", "python"):
+            run = simulate(scenario, "bench_trivial", engine=engine)
+            assert _Trivial.last is not None and run.meta["engine"] == engine
+            own = _Trivial.last.own / steps * 1e6
+            cost.setdefault(f"plugin {engine}", []).append((run.wall_time or 0.0) / steps * 1e6)
+            cost.setdefault(f"own {engine}", []).append(own)
             wall = simulate(scenario, "pid", engine=engine).wall_time or 0.0
-            cost[f"pid {engine}"].append(wall / steps * 1e6)
+            cost.setdefault(f"pid {engine}", []).append(wall / steps * 1e6)
     best = {k: min(v) for k, v in cost.items()}
-    beyond = best["plugin"] - best["own"]
-    print(f"== plugin loop ({steps} steps, best of {repeat}; engine {run.meta['engine']})")
+    beyond = best["plugin compiled"] - best["own compiled"]
+    print(f"== plugin loop ({steps} steps, best of {repeat})")
     print(
-        f"trivial plugin {best['plugin']:.1f} us/step, its own code {best['own']:.2f}: "
-        f"{beyond:.1f} us/step beyond it (goal <= 15: {'met' if beyond <= 15 else 'NOT met'}); "
-        f"PID on the Python loop {best['pid python']:.1f}, compiled {best['pid compiled']:.2f} "
-        f"us/step"
+        f"trivial plugin, compiled plant loop {best['plugin compiled']:.2f} us/step, its own "
+        f"code {best['own compiled']:.2f}: {beyond:.2f} us/step beyond it (goal <= 15: "
+        f"{'met' if beyond <= 15 else 'NOT met'}); {beyond - best['pid compiled']:.2f} beyond "
+        f"the compiled PID's {best['pid compiled']:.2f} (the call into Python and its record)"
+    )
+    print(
+        f"trivial plugin, Python loop {best['plugin python']:.1f} us/step "
+        f"({best['plugin python'] / best['plugin compiled']:.0f}x); PID on the Python loop "
+        f"{best['pid python']:.1f}"
     )
 
 
