@@ -2,7 +2,11 @@
 simulation, then an editable install into the same environment, used from elsewhere.
 
 The environment is a fresh venv whose dependencies come from the test's own environment (a
-``.pth`` line), so nothing is downloaded; only this package is installed into it.
+``.pth`` line), so nothing is downloaded; only this package is installed into it. The two
+installs share one build folder and build without isolation (the build requirements are the
+test environment's, which the ``test`` extra provides): the engine is compiled once, and the
+editable install reuses it (its one Pinocchio translation unit takes 1-2 min to compile;
+CI's own Quick start commands do the isolated builds from the registries).
 """
 
 from __future__ import annotations
@@ -66,7 +70,8 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
     command = venv / "bin" / "fttpnn-pin"
     simulate = [str(command), "simulate", "--duration", "0.01"]
 
-    _pip(python, str(src))  # the first Quick start command: pip install .
+    shared = ("--no-build-isolation", f"--config-settings=build-dir={tmp_path / 'build'}")
+    _pip(python, *shared, str(src))  # the first Quick start command: pip install .
     installed = site / "fttpnn_pin"
     before = _files(installed)
     urdf = installed / "data" / "planar_2r.urdf"
@@ -81,7 +86,7 @@ def test_non_editable_then_editable_install(tmp_path: Path) -> None:
     assert _files(installed) == before  # nothing written into the install location
     assert any(name.startswith("sim/native") for name in before), "the engine was not built"
 
-    _pip(python, "-e", str(src))  # the second: pip install -e ., same environment
+    _pip(python, *shared, "-e", str(src))  # the second: pip install -e ., same environment
     # what stays in site-packages is the compiled engine alone (scikit-build-core's redirect
     # serves every Python file from the source tree, and its finder comes first)
     left = _files(installed) if installed.exists() else set()
