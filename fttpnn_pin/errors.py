@@ -7,6 +7,8 @@ line that names the problem and, where there is one, the fix.
 
 from __future__ import annotations
 
+import math
+
 __all__ = [
     "ConfigError",
     "FttpnnError",
@@ -82,10 +84,12 @@ class FunnelViolationError(FttpnnError):
         self, axis: int, error: float, bound: float, smallest_beta0: float, smallest_eta: float
     ) -> None:
         side = "upper" if error > 0 else "lower"
+        # a suggestion past the floats (a denormal eta or beta0) is no suggestion: left out
+        fixes = [f"beta0 > {smallest_beta0:.6g}"] * math.isfinite(smallest_beta0)
+        fixes += [f"eta ({side}) > {smallest_eta:.6g}"] * math.isfinite(smallest_eta)
         super().__init__(
             f"initial error e[{axis}](0) = {error:.6g} m is outside the funnel's {side} bound "
-            f"{bound:.6g} m (condition (14)); use beta0 > {smallest_beta0:.6g} "
-            f"or eta ({side}) > {smallest_eta:.6g}"
+            f"{bound:.6g} m (condition (14)); use " + (" or ".join(fixes) or "a larger funnel")
         )
         self.axis = axis
         self.error = error

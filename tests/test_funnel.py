@@ -153,3 +153,14 @@ def test_initial_condition_14_reports_the_fix() -> None:
     f.check_initial(np.array([0.0, -0.7]))
     with pytest.raises(FunnelViolationError, match="lower"):
         f.check_initial(np.array([0.0, -0.81]))
+
+
+def test_a_denormal_eta_suggests_no_infinite_beta0(recwarn: pytest.WarningsRecorder) -> None:
+    """eta = 1e-320 (hypothesis found it): 0.5 / eta overflows; the message suggests only the
+    eta that would do, and nothing is warned (a warning on stderr broke the one-line error)."""
+    f = Funnel(FunnelParams(beta0=1.0, eta_hi=1e-320, eta_lo=1.0))
+    with pytest.raises(FunnelViolationError) as info:
+        f.check_initial(np.array([0.5, 0.0]))
+    assert str(info.value).endswith("(condition (14)); use eta (upper) > 0.5")
+    assert info.value.smallest_beta0 == float("inf")
+    assert not recwarn.list

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tempfile
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -352,8 +353,8 @@ JUNK = ["1e308", "-1e308", "1e-320", "nan", "inf", "-inf", "0", "-1", "999999999
 def test_random_overrides_never_give_a_traceback(
     tmp_path: Path, overrides: list[tuple[str, str]]
 ) -> None:
-    work = tmp_path / f"w{abs(hash(tuple(overrides)))}"
-    work.mkdir()
+    # a folder per call: hypothesis replays a failing example, which must not find its own
+    work = Path(tempfile.mkdtemp(prefix="w", dir=tmp_path))
     sets = [a for key, value in overrides for a in ("--set", f"{key}={value}")]
     proc = _fttpnn_pin("simulate", "--duration", "0.002", *sets, "--out", str(work / "out"),
                        cwd=work)  # fmt: skip

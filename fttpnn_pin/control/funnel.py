@@ -181,14 +181,16 @@ class Funnel:
                 (or eta on that side) that would satisfy (14).
         """
         p = self.params
-        for i, err in enumerate(np.asarray(e0, dtype=float)):
-            eta = p.eta_hi if err > 0 else p.eta_lo
+        # Python floats: a denormal eta or beta0 makes the suggestion inf, without numpy's
+        # overflow warning on stderr before the one-line error
+        for i, err in enumerate(np.asarray(e0, dtype=float).tolist()):
+            eta = float(p.eta_hi if err > 0 else p.eta_lo)
             bound = eta * p.beta0 * (1.0 if err > 0 else -1.0)
             if abs(err) >= eta * p.beta0:
                 raise FunnelViolationError(
                     axis=i,
-                    error=float(err),
-                    bound=float(bound),
+                    error=err,
+                    bound=bound,
                     smallest_beta0=abs(err) / eta,
                     smallest_eta=abs(err) / p.beta0,
                 )
