@@ -138,6 +138,8 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
     if np.any(np.isfinite(real.stall_torque)):
         loop.stall_torque, loop.no_load_speed = real.stall_torque, real.no_load_speed
     loop.lag = real.lag
+    ctrl = run.controller  # a plugin's Python, called by the engine each period
+    law = _python_law(module, ctrl, run) if isinstance(ctrl, PluginAdapter) else None
     stepper = module.SampledRun(
         **_native_arms(module, run),
         loop=loop,
@@ -154,7 +156,7 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
         disturbance=real.disturbance,
         q0=run.q0,
         dq0=run.dq0,
-        law=_python_law(module, run) if controller_info(run.controller_name).plugin else None,
+        law=law,
     )
     chunk = max(1, steps // 100)
     started = time.perf_counter()
@@ -175,13 +177,12 @@ def _native_loop(run: Prepared, module: ModuleType, progress: ProgressFn | None)
     return LoopResult(log, joint_damping(run.arm), payload_step, wall, {"engine": "compiled"})
 
 
-def _python_law(module: ModuleType, run: Prepared) -> Any:
+def _python_law(module: ModuleType, adapter: PluginAdapter, run: Prepared) -> Any:
     """A plugin's law for the compiled loop: the engine builds the same
     :class:`~fttpnn_pin.control.base.Measurement` each period as :func:`_python_loop` (its
     fields named here, checked there), calls the plugin's ``torque`` and does what
     :meth:`~fttpnn_pin.control.plugins.PluginAdapter.torque` does around it, with its pieces."""
-    ref, arm, rows, adapter = run.reference, run.arm, ReferenceRows(run.reference), run.controller
-    assert isinstance(adapter, PluginAdapter)
+    ref, arm, rows = run.reference, run.arm, ReferenceRows(run.reference)
     return module.PythonLaw(
         call=adapter.plugin.torque,
         checked=adapter.checked,
