@@ -274,3 +274,51 @@ def test_asking_for_the_compiled_engine_when_absent_is_a_clear_error(monkeypatch
     with pytest.raises(ConfigError, match="engine 'compiled' is not available"):
         simulate(apply_overrides(paper_scenario(), ["timing.duration=0.005"]), "pid",
                  engine="compiled")  # fmt: skip
+
+
+def test_the_engines_own_laws_run_without_the_gil(monkeypatch) -> None:
+    """advance() releases the GIL for the engine's own laws (a plugin's keeps it: it calls
+    Python every period): another Python thread counts meanwhile. The run is one advance()
+    call over all its steps; with the GIL held the counting thread would get at most a
+    switch interval (0.1 ms here) of it, against a tenth of the call asserted."""
+    import threading
+    import time
+
+    real = native.SampledRun
+    during: list[tuple[int, float]] = []
+    count = [0]
+
+    class OneCall:
+        def __init__(self, **kwargs: object) -> None:
+            self.run = real(**kwargs)
+
+        def advance(self, until: int) -> tuple:
+            before, started = count[0], time.perf_counter()
+            status = self.run.advance(10**12)  # every step in one call
+            during.append((count[0] - before, time.perf_counter() - started))
+            return status
+
+    stop = threading.Event()
+
+    def counting() -> None:
+        while not stop.is_set():
+            count[0] += 1
+
+    monkeypatch.setattr(native, "SampledRun", OneCall)
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-4)
+    counter = threading.Thread(target=counting, daemon=True)
+    counter.start()
+    try:
+        before, started = count[0], time.perf_counter()
+        time.sleep(0.05)  # the counting rate, the GIL free
+        rate = (count[0] - before) / (time.perf_counter() - started)
+        simulate(apply_overrides(paper_scenario(), ["timing.duration=5.0"]), "pid",
+                 engine="compiled")  # fmt: skip
+    finally:
+        stop.set()
+        counter.join()
+        sys.setswitchinterval(interval)
+    ((counted, took),) = during
+    assert took > 0.02, took  # 100,000 steps: long beside the switch interval
+    assert counted > 0.1 * rate * took, (counted, rate, took)

@@ -227,7 +227,7 @@ struct PySampledRun {
   GridArrays grid;
   OutputArrays out;
   Optional q_noise, dq_noise, disturbance;
-  nb::object law;  // a PythonLaw, or None
+  nb::object law;  // a PythonLaw, or null (the engine's own law)
   std::unique_ptr<SampledRun> run;
 };
 
@@ -497,9 +497,7 @@ NB_MODULE(native, mod) {
             l.disturbance = rows_of(disturbance, rows, n, "disturbance");
             ExternalLaw external;
             if (!law.is_none()) {
-              PythonLaw* python = nb::cast<PythonLaw*>(law);
-              external = [python](int64_t k, const Measured& s, const Vec& e, const Vec& de,
-                                  Vec& tau) { (*python)(k, s, e, de, tau); };
+              external = std::ref(*nb::cast<PythonLaw*>(law));  // self->law keeps it alive
               self->law = law;
             }
             self->run = std::make_unique<SampledRun>(
@@ -518,7 +516,7 @@ NB_MODULE(native, mod) {
           "advance",
           [](PySampledRun& self, int64_t until) {
             Status s;
-            if (!self.law.is_none()) {  // a Python law runs every period: the GIL stays
+            if (self.law.is_valid()) {  // a Python law runs every period: the GIL stays
               s = self.run->advance(until);
             } else {
               nb::gil_scoped_release release;  // other Python threads may run meanwhile
