@@ -30,6 +30,7 @@ from fttpnn_pin.scenario.core import apply_overrides, paper_scenario
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.engine import native_module
 from fttpnn_pin.sim.loop import simulate
+from fttpnn_pin.sim.setup import prepare
 
 native, why = native_module()
 pytestmark = pytest.mark.skipif(
@@ -170,7 +171,7 @@ def test_the_record_is_fresh_every_period_and_the_python_loops(plugins: None) ->
     run = simulate(scenario, "keeper", engine="compiled")
     kept = Keeper.kept
     assert len(kept) == run.t.size and all(type(m) is Measurement for m in kept)
-    arm, rows = arm_for(scenario), ReferenceRows(run_reference(scenario))
+    arm, rows = arm_for(scenario), ReferenceRows(prepare(scenario, "pid").reference)
     data = arm.new_data()
     fields = ("q", "dq", "x", "dx", "J", "Jdot", "e", "de")
     for k in (0, 1, 77, run.t.size - 1):
@@ -187,12 +188,6 @@ def test_the_record_is_fresh_every_period_and_the_python_loops(plugins: None) ->
         np.testing.assert_array_equal(m.dJ, m.Jdot)
     arrays = [getattr(m, name) for m in kept[:50] for name in fields]
     assert not any(np.shares_memory(a, b) for i, a in enumerate(arrays) for b in arrays[i + 1 :])
-
-
-def run_reference(scenario: Any) -> Any:
-    from fttpnn_pin.sim.setup import prepare
-
-    return prepare(scenario, "pid").reference
 
 
 def _bad(name: str, torque: Any) -> type:
