@@ -140,10 +140,10 @@ def test_chunks_hold_enough_steps_and_leave_the_workers_balanced(spec, tmp_path)
 
 
 def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, monkeypatch) -> None:
-    """Chunks of 4 runs on 2 workers: the third run of the first chunk kills its worker.
-    The two before it came back already and are not run again; the killed one and the one
-    after it run on the worker that replaces it; every run comes back once, and the files
-    are those of the runs made in this process."""
+    """Chunks of 4 runs on 2 workers, each run as one batch: the third run of the first
+    chunk kills its worker before the batch steps. Which run killed it is not known to the
+    command, so the chunk's four runs go back one by one, none losing an attempt; every run
+    comes back once, and the files are those of the runs made in this process."""
     from fttpnn_pin.study import executors
 
     monkeypatch.setattr(executors, "CHUNKS_PER_WORKER", 1)
@@ -205,6 +205,76 @@ def test_a_run_whose_worker_always_dies_is_started_attempts_times_then_failed(
         json.loads((tmp_path / "pool" / victim / "summary.json").read_text())["failed"]
         == (failed[victim])
     )
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
+def test_a_run_that_always_kills_its_batch_is_found_and_only_it_fails(
+    spec, tmp_path, monkeypatch
+) -> None:
+    """Issue 34: a worker runs its chunk as one batch, so a death there is no one run's. A
+    run that kills every worker it starts in, second of a batch of three: the batch goes
+    back one run a chunk, the two others finish, and the victim is started once in the
+    batch and ATTEMPTS times alone, then recorded as failed."""
+    import os
+
+    from fttpnn_pin.study import executors
+
+    monkeypatch.setattr(executors, "CHUNKS_PER_WORKER", 1)
+    tasks = _tasks(spec, tmp_path / "pool")[:3]
+    victim = tasks[1].id
+    starts = tmp_path / "starts"
+
+    def always_killed(task) -> None:  # type: ignore[no-untyped-def]
+        if task.id == victim:
+            with open(starts, "a") as log:
+                log.write(f"{os.getpid()}\n")
+            os._exit(86)
+
+    monkeypatch.setattr(executors, "_killed_here", always_killed)
+    monkeypatch.setattr(executors, "start_method", lambda: "fork")
+    records: list[dict] = []
+    pool = LocalPool(1)
+    try:
+        pool.run(tasks, records.append)
+    finally:
+        pool.close()
+    assert [len(c) for c in executors.chunks(tasks, 1)] == [3]  # one batch at first
+    assert len(starts.read_text().split()) == 1 + executors.ATTEMPTS
+    failed = {r["id"]: r["summary"]["failed"] for r in records if r["summary"]["failed"]}
+    assert failed == {victim: f"its worker died {executors.ATTEMPTS} times"}
+    assert sorted(r["id"] for r in records) == sorted(t.id for t in tasks)
+
+
+def test_a_dask_task_carries_a_batch_and_a_failed_batch_goes_back_run_by_run(
+    spec, reference, tmp_path, monkeypatch
+) -> None:
+    """Issue 34: a Dask task is a batch of runs, not one run. With the scheduler allowed no
+    retry, the batch whose worker the test hook kills fails at once; its runs go back as
+    one task each (the victim's hook fires once), and the table is the reference's."""
+    import dask
+    from distributed import get_task_stream
+
+    from fttpnn_pin.study import executors
+
+    monkeypatch.setattr(executors, "CHUNKS_PER_WORKER", 1)  # 8 runs on 2 workers: 2 batches
+    victim = expand(spec)[3].id
+    monkeypatch.setenv("FTTPNN_STUDY_KILL", victim)
+    out = tmp_path / "out"
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        executor = DaskExecutor("local:2")
+        executor.start()
+        try:
+            with get_task_stream(executor.client) as stream:
+                outcome = run_study(spec, out, executor, stream=io.StringIO())
+        finally:
+            executor.close()
+    assert outcome["status"]["ok"] == 8
+    assert without_wall_time((out / "results.csv").read_text()) == reference[0]
+    keys = [task["key"] for task in stream.data]
+    batches = [k for k in keys if k.startswith("fttpnn-batch-") and not k.endswith("-1")]
+    singles = [k for k in keys if k.endswith("-1")]
+    assert len(batches) == 1  # the batch that did not fail ran as one task
+    assert len(singles) == 4 and f"fttpnn-batch-{victim}-1" in singles
 
 
 def test_a_pool_starts_its_workers_for_runs_and_closes_them() -> None:

@@ -1,20 +1,30 @@
 """Where a study's runs execute: this process, a local process pool, or Dask distributed.
 
-Each run is a :class:`Task` (plain data: it crosses process and machine boundaries) that
-:func:`run_task` turns into ``<folder>/summary.json`` — written atomically, so a file that
-exists is a finished result — and a small record for the table. A divergence is a result; so
-is a run the package refuses (its message is recorded). Executors only decide where
-:func:`run_task` runs and retry a run whose worker died:
+Each run is a :class:`Task` (plain data: it crosses process and machine boundaries); a
+batch of them (:func:`chunks`: runs of any arms and controllers) is what an executor hands a
+worker, and :func:`run_tasks` turns it into each run's ``<folder>/summary.json`` — written
+atomically, so a file that exists is a finished result — and a small record for the table,
+the runs the compiled engine steps taken many per native call
+(:func:`fttpnn_pin.sim.batch.simulate_batch`). A divergence is a result; so is a run the
+package refuses (its message is recorded). Executors only decide where :func:`run_tasks`
+runs and retry the runs of a worker that died:
 
-- :class:`InProcess` (``--jobs 1``);
+- :class:`InProcess` (``--jobs 1``): the batches one after the other;
 - :class:`LocalPool` (``--jobs N``): ``N`` worker processes, started when there is a run to
   run (forked from the command, the package imported already; spawned where fork is unsafe:
-  :func:`start_method`) and kept warm for every later run of the command; each is sent its runs
-  in chunks (:func:`chunks`) and streams back one record per run; a worker that dies loses
-  only the run it was running, and is replaced;
-- :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): the tasks go to a
-  Dask scheduler, which reschedules the task of a worker that dies; a ``local:N`` cluster
-  (and ``distributed`` itself) is started only when there is a run to run.
+  :func:`start_method`) and kept warm for every later run of the command; each is sent a
+  batch, runs it and sends back one record per run; a worker that dies in a batch is
+  replaced and the batch's runs go back one by one (which of them killed it is not known),
+  so that only a run that kills its worker alone loses attempts;
+- :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): one Dask task
+  per batch, which the scheduler reschedules when its worker dies; a batch that fails
+  there goes back one task per run, likewise; a ``local:N`` cluster (and ``distributed``
+  itself) is started only when there is a run to run.
+
+A batch runs on one thread in its worker: the processes are the parallelism, so the runs'
+Python around the stepping (prepare, summary, files) runs in parallel too, which threads of
+one process would serialise on the GIL (``simulate_batch``'s threads serve a caller that
+has only its own process).
 
 No executor starts anything for a plan whose runs are all finished: a rerun of a finished
 study takes as long with ``--jobs 2`` or ``--dask local:2`` as in this process
@@ -133,45 +143,111 @@ def _killed_here(task: Task) -> None:
 
 
 def run_task(task: Task) -> Record:
-    """Simulate one run and write its ``summary.json``; return its record.
+    """Simulate one run and write its ``summary.json``; return its record (:func:`run_tasks`
+    of that run alone)."""
+    return run_tasks([task])[0]
+
+
+def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
+    """Simulate a batch of runs and write each one's ``summary.json``; their records.
+
+    Every run is prepared here (:func:`fttpnn_pin.sim.setup.prepare`; a refused one is a
+    failed record); those the compiled batch steps (built-in laws, sampled mode:
+    :func:`fttpnn_pin.sim.batch.batchable`) go to one :func:`~fttpnn_pin.sim.batch.
+    simulate_batch` call on ``threads`` threads, the others (plugins, continuous mode, the
+    Python engine) through :func:`~fttpnn_pin.sim.loop.run_prepared` one by one. Each run's
+    summary and files are those :func:`run_task` of it alone writes, to the byte: the batch
+    gives each run what its single run gives (tests/test_batch.py).
+
+    Args:
+        tasks: the batch, any mix of arms, controllers and scenarios.
+        threads: the batch's threads (1 in a local pool's worker or a Dask task: the
+            processes are the parallelism, so the runs' Python — prepare, summary, files —
+            runs in parallel too).
 
     Returns:
-        ``{"id", "summary", "wall_time", "loop_time"}``: ``summary`` carries ``diverged``
-        (None, or when and why) or ``failed`` (the package's message for a run it refused);
-        ``wall_time`` is the whole task's [s], ``loop_time`` the stepping's alone (None for a
-        run that did not finish) [s].
+        per task, in order, ``{"id", "summary", "wall_time", "loop_time"}``: ``summary``
+        carries ``diverged`` (None, or when and why) or ``failed`` (the package's message for
+        a run it refused); ``wall_time`` is the run's share of the batch [s] (its own
+        prepare, stepping, summary and files, and an equal share of the batch's own cost),
+        ``loop_time`` the stepping's alone (None for a run that did not finish) [s].
     """
     from ..scenario.core import scenario_from_dict
-    from ..sim.loop import simulate
+    from ..sim.batch import batchable, simulate_batch
+    from ..sim.engine import select
+    from ..sim.loop import run_prepared
+    from ..sim.setup import Prepared, prepare
+
+    module = select("auto") if tasks else None
+    outcomes: list[Any] = [None] * len(tasks)  # Run, SimulationDiverged or FttpnnError
+    scenarios: list[Any] = [None] * len(tasks)
+    own = [0.0] * len(tasks)  # each run's own time outside the batch's call [s]
+    ready: list[tuple[int, Prepared]] = []
+    for i, task in enumerate(tasks):
+        _killed_here(task)
+        started = time.perf_counter()
+        scenarios[i] = scenario_from_dict(task.scenario)  # the package's own dict: no refusal
+        try:
+            run = prepare(scenarios[i], task.controller)
+        except FttpnnError as exc:  # refused before its first step: a failed run
+            outcomes[i] = exc
+        else:
+            if batchable(run, module):
+                ready.append((i, run))
+            else:  # today's single path, in its place
+                try:
+                    outcomes[i] = run_prepared(run)
+                except FttpnnError as exc:  # SimulationDiverged included
+                    outcomes[i] = exc
+        own[i] = time.perf_counter() - started
+    batch_started = time.perf_counter()
+    stepped = simulate_batch([run for _i, run in ready], threads) if ready else []
+    # the batch's own cost beyond its runs' stepping (finishing them), shared equally
+    shared = time.perf_counter() - batch_started
+    for (i, _run), outcome in zip(ready, stepped, strict=True):
+        outcomes[i] = outcome
+        shared -= getattr(outcome, "wall_time", 0.0)
+    share = max(0.0, shared) / max(1, len(ready))
+    in_batch = {i for i, _run in ready}
+    records = []
+    for i, task in enumerate(tasks):
+        started = time.perf_counter()
+        summary, loop_time = _write_run(task, scenarios[i], outcomes[i])
+        stepping = 0.0 if loop_time is None else loop_time
+        batched = share if i in in_batch else 0.0
+        wall = own[i] + stepping + batched + time.perf_counter() - started
+        records.append({"id": task.id, "summary": summary, "wall_time": wall,
+                        "loop_time": loop_time})  # fmt: skip
+    return records
+
+
+def _write_run(task: Task, scenario: Any, outcome: Any) -> tuple[dict[str, Any], float | None]:
+    """``task``'s ``summary.json`` (and ``run.npz``) from its outcome — a Run, the
+    SimulationDiverged it ended with, or the package's error refusing it — and the
+    stepping's time (None for a run that did not finish) [s]."""
     from ..sim.metrics import scenario_divergence, summarize
     from .measure import reduce_run
 
-    _killed_here(task)
-    started = time.perf_counter()
     folder = Path(task.folder)
-    scenario = scenario_from_dict(task.scenario)
     summary: dict[str, Any]
     loop_time = None
-    try:
-        result = simulate(scenario, task.controller)
-    except SimulationDiverged as exc:
-        summary = {**scenario_divergence(scenario, task.controller, exc), "failed": None}
-    except FttpnnError as exc:
-        summary = {"controller": task.controller, "diverged": None, "failed": str(exc)}
+    if isinstance(outcome, SimulationDiverged):
+        summary = {**scenario_divergence(scenario, task.controller, outcome), "failed": None}
+    elif isinstance(outcome, FttpnnError):
+        summary = {"controller": task.controller, "diverged": None, "failed": str(outcome)}
     else:
-        summary = {**summarize(result), "diverged": None, "failed": None}
-        loop_time = result.wall_time
+        summary = {**summarize(outcome), "diverged": None, "failed": None}
+        loop_time = outcome.wall_time
         if task.reduce:
-            summary["extra"] = reduce_run(result)
+            summary["extra"] = reduce_run(outcome)
     summary = {**summary, **task.attach, "id": task.id}
     folder.mkdir(parents=True, exist_ok=True)
     if task.keep and not (summary["diverged"] or summary["failed"]):
-        result.save(folder, summary)
+        outcome.save(folder, summary)
     else:
         (folder / "run.npz").unlink(missing_ok=True)  # a stale file from an earlier run
         atomic_write_text(folder / "summary.json", json_text(summary))
-    return {"id": task.id, "summary": summary, "wall_time": time.perf_counter() - started,
-            "loop_time": loop_time}  # fmt: skip
+    return summary, loop_time
 
 
 def _failed(task: Task, reason: str) -> Record:
@@ -248,8 +324,9 @@ def _start_worker(parent: int) -> None:
 
 
 def _serve(conn: Connection, parent: int) -> None:
-    """A local worker: run the chunks of tasks ``conn`` brings, in order, sending back
-    ``("done", record)`` per run, until it brings None or closes. A bug in a run (an
+    """A local worker: run each chunk of tasks ``conn`` brings as one batch
+    (:func:`run_tasks`), sending back ``("done", record)`` per run, in order, until it
+    brings None or closes. A bug in a run (an
     exception that is not the package's) goes back as ``("error", text)``; the machine's
     limit (out of memory, a full disk, too many open files: :func:`fttpnn_pin.limits.
     is_resource_error`), in a run or while the worker starts, as ``("resource", exc)``, which
@@ -270,15 +347,16 @@ def _serve(conn: Connection, parent: int) -> None:
             return
         if chunk is None:
             return
-        for task in chunk:
-            try:
-                record = run_task(task)
-            except Exception as exc:
-                if is_resource_error(exc):
-                    conn.send(("resource", _plain(exc)))
-                else:
-                    conn.send(("error", f"run {task.id}: {traceback.format_exc()}"))
-                return
+        try:
+            records = run_tasks(chunk)
+        except Exception as exc:
+            if is_resource_error(exc):
+                conn.send(("resource", _plain(exc)))
+            else:
+                names = ", ".join(task.id for task in chunk)
+                conn.send(("error", f"runs {names}: {traceback.format_exc()}"))
+            return
+        for record in records:
             conn.send(("done", record))
 
 
@@ -412,9 +490,12 @@ class InProcess:
         """Nothing to start."""
 
     def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
-        """Run ``tasks``, calling ``on_done`` with each record."""
-        for task in tasks:
-            on_done(run_task(task))
+        """Run ``tasks`` in batches (:func:`chunks`), calling ``on_done`` with each record:
+        a Ctrl-C loses only the batch that was running (the earlier ones' files are
+        written)."""
+        for chunk in chunks(tasks, 1):
+            for record in run_tasks(chunk):
+                on_done(record)
 
     def close(self) -> None:
         """Nothing to release."""
@@ -427,11 +508,13 @@ class LocalPool:
 
     Each worker starts as :func:`start_method` says (a spawned one imports the package and
     the engine first, while the command goes on), then runs the chunk of runs
-    (:func:`chunks`) it is sent, in order, and sends each run's record back when it ends;
-    it is sent the next chunk when the last record of its chunk is in (a worker waiting in
-    its pipe: the command's send never blocks on a busy one). A worker that dies loses the
-    run it was running — it loses an attempt; the runs after it in its chunk go back to the
-    front of the queue — and a new worker takes its place while the others go on.
+    (:func:`chunks`) it is sent as one batch (:func:`run_tasks`) and sends each run's
+    record back, in order; it is sent the next chunk when the last record of its chunk is
+    in (a worker waiting in its pipe: the command's send never blocks on a busy one). A
+    worker that dies running one run loses that run an attempt (the runs after it in its
+    chunk go back to the front of the queue); one that dies in a batch of several sends
+    each of its unfinished runs back to the front alone, none losing an attempt; a new
+    worker takes its place while the others go on.
 
     Args:
         jobs: worker processes (>= 1).
@@ -537,6 +620,9 @@ class LocalPool:
         self._workers.remove(worker)
         if lost and not ran:
             queue.appendleft(lost)
+        elif len(lost) > 1:  # it died in a batch: which run killed it is not known, so no
+            # run loses an attempt, and each goes back alone: the one that kills is found
+            queue.extendleft([task] for task in reversed(lost))
         elif lost:
             running, rest = lost[0], lost[1:]
             deaths[running.id] = deaths.get(running.id, 0) + 1
@@ -621,25 +707,35 @@ class DaskExecutor:
         self.description = f"the Dask scheduler at {self.address} ({workers} workers)"
 
     def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
-        """Submit every task; call ``on_done`` with each record as it finishes (nothing is
-        started for no task)."""
+        """Submit the tasks, one Dask task per batch (:func:`chunks` for the scheduler's
+        workers); call ``on_done`` with each record as its batch finishes (nothing is started
+        for no task). A batch that fails there (KilledWorker after the scheduler's own
+        retries, or an error) goes back as one Dask task per run, so that only the run that
+        fails is recorded as failed."""
         if not tasks:
             return
         self.start()
         from distributed import as_completed
 
-        by_key = {}
-        futures = []
-        for task in tasks:
-            future = self.client.submit(run_task, task, key=f"fttpnn-run-{task.id}", pure=False)
-            by_key[future.key] = task
-            futures.append(future)
-        for future in as_completed(futures):
-            task = by_key[future.key]
+        workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        by_key: dict[str, list[Task]] = {}
+
+        def submit(batch: list[Task]) -> Any:
+            key = f"fttpnn-batch-{batch[0].id}-{len(batch)}"
+            by_key[key] = batch
+            return self.client.submit(run_tasks, batch, key=key, pure=False)
+
+        pending = as_completed([submit(batch) for batch in chunks(tasks, workers)])
+        for future in pending:
+            batch = by_key.pop(future.key)
             if future.status == "finished":
-                on_done(future.result())
-            else:  # KilledWorker after the scheduler's own retries, or an unexpected error
-                on_done(_failed(task, f"the Dask task failed: {future.exception()!r}"))
+                for record in future.result():
+                    on_done(record)
+            elif len(batch) > 1:  # which run failed it is not known: each alone
+                for task in batch:
+                    pending.add(submit([task]))
+            else:
+                on_done(_failed(batch[0], f"the Dask task failed: {future.exception()!r}"))
 
     def close(self) -> None:
         """Close the client (and the local cluster it started), if there is one."""
