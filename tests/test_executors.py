@@ -334,3 +334,24 @@ def test_a_worker_is_forked_only_from_a_command_with_one_thread() -> None:
     finally:
         stop.set()
         other.join()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork is Linux's here")
+def test_a_study_forks_its_workers_before_its_figure_thread_starts(
+    spec, tmp_path, monkeypatch
+) -> None:
+    """Issue 34: the study started its figures' import thread before its workers, so every
+    worker was spawned (importing the package anew, 1-2.5 s each) instead of forked. The
+    thread now starts once the workers are: every worker of the study is forked."""
+    from fttpnn_pin.study import executors
+
+    chosen: list[str] = []
+    original = executors.start_method
+
+    def recorded() -> str:
+        chosen.append(original())
+        return chosen[-1]
+
+    monkeypatch.setattr(executors, "start_method", recorded)
+    _run(spec, tmp_path / "out", LocalPool(2))
+    assert chosen == ["fork", "fork"]

@@ -418,6 +418,7 @@ def run_runs(
     reduce: bool = False,
     redo_failed: bool = False,
     earlier: Path | None = None,
+    started_workers: Callable[[], None] = lambda: None,
 ) -> Executed:
     """Run every unfinished run of ``runs`` into ``runs_dir/<id>/``: the one runner.
 
@@ -440,6 +441,9 @@ def run_runs(
         redo_failed: run again a run whose summary says it failed (a study keeps it: it is a
             result; the paper's reproduction needs every run).
         earlier: a previous result's ``runs/`` folder to take finished runs from.
+        started_workers: called once the executor's workers are started (not at all when
+            nothing is to be run): a thread the caller starts goes there, after the fork
+            (:func:`~fttpnn_pin.study.executors.start_method` forks from one thread only).
 
     Returns:
         the summaries and wall times of every run, and what was run, taken and redone.
@@ -481,6 +485,7 @@ def run_runs(
     )  # fmt: skip
     if todo:  # the workers start while the tasks are made; none for a plan with nothing to run
         executor.start()
+        started_workers()
     by_id = {r.id: r for r in runs}
     progress = RunProgress(len(runs), stream, done=len(runs) - len(todo))
 
@@ -735,22 +740,23 @@ def _write_study(
     atomic_write_text(target / "study.json", json_text(_plan(spec, runs)))
     # The figures' imports (Matplotlib: ~1 s) while other processes run the runs: serial
     # time turned into time shared with them (a 20-run study's whole-command speed-up).
+    # Started once the workers are: a thread alive at their start made them spawned, not
+    # forked (each importing the package anew, 1-2.5 s, on the cores the runs need).
     drawing = (
         None
         if isinstance(executor, InProcess)
         else threading.Thread(target=_prefetch, args=("fttpnn_pin.viz.study_figures",), daemon=True)
     )
-    if drawing is not None:
-        drawing.start()
     executed = run_runs(
         runs, target / "runs", executor, title=f"study {spec.name}", stream=stream,
         keep=lambda run: keep_runs, label=lambda run: f"{run.id} {run.controller} "
         f"{_describe(run)}".rstrip(),
+        started_workers=(lambda: None) if drawing is None else drawing.start,
     )  # fmt: skip
     summaries, walls, todo, ran_wall = (executed.summaries, executed.walls, executed.ran,
                                         time.perf_counter() - started)  # fmt: skip
     atomic_write_text(target / "results.csv", results_csv(runs, summaries, walls))
-    if drawing is not None:
+    if drawing is not None and drawing.ident is not None:
         drawing.join()  # a failed import fails again, with its error, in _figures
     figures = _figures(spec, runs, summaries, target)
     table = summary_tables(runs, summaries)
