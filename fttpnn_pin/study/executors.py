@@ -691,10 +691,15 @@ class DaskExecutor:
         from distributed import Client, LocalCluster
 
         if self.local:
-            self.cluster = LocalCluster(
-                n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
-                processes=True, dashboard_address=None, host="127.0.0.1",
-            )  # fmt: skip
+            import dask
+
+            # the workers' statistical profiler samples every thread's stack each 10 ms, on
+            # the GIL the runs' Python needs: off in the cluster this command starts
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                self.cluster = LocalCluster(
+                    n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
+                    processes=True, dashboard_address=None, host="127.0.0.1",
+                )  # fmt: skip
             self.client = Client(self.cluster)
             self.client.register_plugin(_die_with_command(os.getpid()))
             return
