@@ -4,6 +4,7 @@
                                   [--no-scipy] [--reproduce] [--study] [--study-only]
                                   [--chain-controller NAME] [--chain-only] [--whole-only]
                                   [--plugin-only] [--variants] [--tune] [--batch]
+                                  [--goals]
 
 Prints, in one run:
 
@@ -53,6 +54,15 @@ Prints, in one run:
    threads; each prepared, stepped and finished (prepare and finish in the calling thread,
    counted in every column), the fastest of ``--repeat``; and the stepping alone (the runs'
    own engine times) per core, the floor the batch approaches. The machine is printed first.
+11. with ``--goals`` (that alone; issue 34's "must show"): the floor — one 1 s paper-arm
+   run's engine time (FTTP-NN and PID alternated, mass drawn in [0.8, 1.2], each run alone in
+   this process, the mean over ``--repeat`` x 8 of each), times the runs, over 2 cores — and
+   against it, each from a fresh process: the whole ``fttpnn-pin study`` of 400 such runs on
+   ``--jobs 2``, on ``--dask local:1`` and ``--dask local:2``; and the whole ``fttpnn-pin
+   tune`` of 200 PID trials x 4 seeds of 1 s runs (TPE, batches of 8) on ``--jobs 2``. For
+   each: its wall time, its ratio to its floor, and the workers' share of it (their runs'
+   own wall times over workers x the command). The fastest of ``--repeat`` rounds, the
+   commands alternated within a round.
 """
 
 from __future__ import annotations
@@ -318,7 +328,12 @@ def main() -> None:
     )
     parser.add_argument("--tune", action="store_true", help="only the tuner against the study")
     parser.add_argument("--batch", action="store_true", help="only the batch's throughput")
+    parser.add_argument("--goals", action="store_true", help="only issue 34's study and tune")
     args = parser.parse_args()
+    if args.goals:
+        with tempfile.TemporaryDirectory() as tmp:
+            goals(Path(tmp), args.repeat)
+        return
     if args.batch:
         simulate(apply_overrides(paper_scenario(), ["timing.duration=0.01"]), "fttpnn")  # imports
         batch_throughput(args.repeat)
@@ -667,6 +682,122 @@ def tune_overhead(tmp: Path, duration: float) -> None:
           f"{len(runs) / study:.2f} runs/s")  # fmt: skip
     print(f"tuner's own overhead (loop outside the runner): {100 * result.overhead:.1f} % "
           f"(goal <= 10 %); beyond the study: {100 * (loop / study - 1):.1f} %")  # fmt: skip
+
+
+GOAL_STUDY = """[study]
+name = "goal400"
+controllers = ["fttpnn", "pid"]
+seeds = 200
+duration = 1.0
+[random]
+"plant.mass_scale" = { uniform = [0.8, 1.2] }
+"""
+
+GOAL_TUNE = """[tune]
+name = "goal800"
+base = "paper"
+controller = "pid"
+trials = 200
+batch = 8
+sampler = "tpe"
+seed = 1
+seeds = 4
+duration = 1.0
+reevaluate = 0
+objectives = ["rms_error"]
+constraints = ["feasible"]
+[fixed]
+"actuator.torque_limit" = 200.0
+[space]
+"pid.kp" = { log_uniform = [10.0, 5000.0] }
+"pid.kd" = { log_uniform = [1.0, 300.0] }
+"pid.ki" = { log_uniform = [1.0, 5000.0] }
+[random]
+"plant.mass_scale" = { uniform = [0.8, 1.2] }
+"""
+
+
+def engine_time(controllers: tuple[str, ...], repeat: int) -> dict[str, float]:
+    """One 1 s paper-arm run's engine time per controller [s]: the mean of ``8 * repeat``
+    runs each, alternated, each alone in this process (``Run.wall_time``: the compiled
+    loop's own time), the mass drawn as the goals' study draws it."""
+    from fttpnn_pin.sim import run_prepared
+
+    base = apply_overrides(paper_scenario(), ["timing.duration=1.0"])
+    rng = np.random.default_rng(34)
+    times: dict[str, list[float]] = {c: [] for c in controllers}
+    for scale in rng.uniform(0.8, 1.2, 8 * max(1, repeat)):
+        scenario = apply_overrides(base, [f"plant.mass_scale={float(scale)!r}"])
+        for controller in controllers:
+            times[controller].append(run_prepared(prepare(scenario, controller)).wall_time or 0.0)
+    return {c: float(np.mean(v)) for c, v in times.items()}
+
+
+def _command(args: list[str]) -> tuple[float, str]:
+    """A ``fttpnn-pin`` command in a fresh process: its whole wall time [s] and its stderr."""
+    started = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "fttpnn_pin", *args], check=True,
+                          capture_output=True, text=True)  # fmt: skip
+    return time.perf_counter() - started, done.stderr
+
+
+def goals(tmp: Path, repeat: int) -> None:
+    """Item 11 of the module docstring."""
+    study, tune = tmp / "goal400.toml", tmp / "goal800.toml"
+    study.write_text(GOAL_STUDY)
+    tune.write_text(GOAL_TUNE)
+    print(f"== issue 34's goals; machine: {machine()}")
+    cases = {
+        "study 400, --jobs 2": (["study", str(study), "--jobs", "2"], 2, ("fttpnn", "pid")),
+        "study 400, --dask local:1": (["study", str(study), "--dask", "local:1"], 1,
+                                      ("fttpnn", "pid")),
+        "study 400, --dask local:2": (["study", str(study), "--dask", "local:2"], 2,
+                                      ("fttpnn", "pid")),
+        "tune 200 x 4, --jobs 2": (["tune", str(tune), "--jobs", "2"], 2, ("pid",)),
+    }  # fmt: skip
+    best: dict[str, tuple[float, float]] = {}
+    engine: dict[str, float] = {}
+    for round_ in range(max(1, repeat)):
+        for label, (args, workers, _controllers) in cases.items():
+            out = tmp / f"{round_}_{len(best)}_{label.split(',')[0].replace(' ', '_')}"
+            wall, _err = _command([*args, "--out", str(out)])
+            if wall < best.get(label, (np.inf, 0.0))[0]:
+                best[label] = (wall, sum(_run_walls(out)) / (workers * wall))
+        for controller, seconds in engine_time(("fttpnn", "pid"), 1).items():
+            engine[controller] = min(engine.get(controller, np.inf), seconds)
+    print(f"engine time of one 1 s paper run, alone: FTTP-NN {engine['fttpnn']:.4f} s, PID "
+          f"{engine['pid']:.4f} s (the fastest round's mean of 8 each)")  # fmt: skip
+    floors = {}
+    for label, (args, _workers, controllers) in cases.items():
+        runs = 400 if args[0] == "study" else 800
+        per_run = float(np.mean([engine[c] for c in controllers]))
+        floors[label] = runs * per_run / 2  # over the machine's 2 cores, whatever the workers
+        wall, busy = best[label]
+        print(
+            f"{label:>26}: {wall:6.1f} s  floor {floors[label]:5.1f} s  "
+            f"{wall / floors[label]:4.2f}x the floor;  workers busy {100 * busy:3.0f} %"
+        )
+    one, two = best["study 400, --dask local:1"][0], best["study 400, --dask local:2"][0]
+    pool = best["study 400, --jobs 2"][0]
+    print(f"Dask local:2 against local:1: {one / two:.2f}x faster (goal >= 1.8x); against "
+          f"--jobs 2: {pool / two:.2f}x")  # fmt: skip
+    print(
+        "(floor: the runs x one run's engine time alone / 2 cores; goals: the study within "
+        "1.2x, the tune within 1.3x; busy: the runs' own wall times, each in its worker, "
+        "over workers x the whole command)"
+    )
+
+
+def _run_walls(out: Path) -> list[float]:
+    """Each run's own wall time in its worker [s], from ``runs/<id>/wall.json``."""
+    import json
+
+    walls = []
+    for path in sorted((out / "runs").glob("*/wall.json")):
+        value = json.loads(path.read_text()).get("wall_time")
+        if isinstance(value, (int, float)):
+            walls.append(float(value))
+    return walls
 
 
 if __name__ == "__main__":
