@@ -72,7 +72,7 @@ from fttpnn_pin import Scenario, apply_overrides, paper_scenario, simulate
 from fttpnn_pin.control import REGISTRY
 from fttpnn_pin.control.measurement import measure
 from fttpnn_pin.scenario.resolve import arm_for
-from fttpnn_pin.sim.continuous import reference_point
+from fttpnn_pin.sim.engine import reference_point
 from fttpnn_pin.sim.setup import prepare
 
 
@@ -401,7 +401,7 @@ import pinocchio  # noqa: F401
 pinocchio_done = time.perf_counter()
 from fttpnn_pin.cli.main import main
 import fttpnn_pin.commands.comparison as command
-import fttpnn_pin.sim.loop as loop
+import fttpnn_pin.sim.run as run
 import fttpnn_pin.sim.results as results
 ready = time.perf_counter()
 spent = dict.fromkeys(("prepare", "loop", "finish", "summary", "save"), 0.0)
@@ -417,8 +417,8 @@ def timed(name, fn):
 
 # the command's own functions, each timed where the command calls it
 command.prepare = timed("prepare", command.prepare)
-loop.run_loop = timed("loop", loop.run_loop)
-loop.finish = timed("finish", loop.finish)
+run.run_loop = timed("loop", run.run_loop)  # as run_prepared looks them up
+run.finish = timed("finish", run.finish)
 command.summarize = timed("summary", command.summarize)
 results.Run.save = timed("save", results.Run.save)
 code = main(["simulate", *sys.argv[2:], "--out", sys.argv[1]])

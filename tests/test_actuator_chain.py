@@ -21,8 +21,7 @@ from fttpnn_pin import apply_overrides, paper_scenario, simulate
 from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.scenario import arm_for
 from fttpnn_pin.scenario.faults import FRICTION_VELOCITY
-from fttpnn_pin.sim.engine import native_module
-from fttpnn_pin.sim.loop import actuate
+from fttpnn_pin.sim.engine import actuate, native_module
 from fttpnn_pin.sim.metrics import chatter_limit
 from fttpnn_pin.sim.plant import rk4_step, stage_torque
 from fttpnn_pin.sim.real_arm import Friction, RealArm, plant_model, realise

@@ -211,7 +211,7 @@ def test_the_sensor_quantises_and_noises_the_angle(arms: dict[str, Path]) -> Non
                          "sensor.delay=2", "sensor.dq_noise=0.001")  # fmt: skip
     prepared = setup.prepare(scenario, "pid")
     real = prepared.real
-    from fttpnn_pin.sim.loop import _Sensor
+    from fttpnn_pin.sim.engine.python import _Sensor
 
     sensor = _Sensor(real, prepared.q0, prepared.dq0, prepared.arm.model)
     arm = prepared.arm

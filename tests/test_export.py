@@ -26,8 +26,8 @@ from fttpnn_pin.scenario.core import apply_overrides, paper_scenario
 from fttpnn_pin.sim import ARRAY_UNITS, array_units, export_name, export_run
 from fttpnn_pin.sim import export as export_module
 from fttpnn_pin.sim.derive import ROW_ARRAYS, same_bits
-from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.results import _MODEL_ARRAYS, Run
+from fttpnn_pin.sim.run import simulate
 
 
 class Falls:

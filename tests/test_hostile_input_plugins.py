@@ -32,8 +32,8 @@ from fttpnn_pin.model.arm import load_arm
 from fttpnn_pin.model.urdf import mimic_joints
 from fttpnn_pin.scenario.core import apply_overrides, paper_scenario
 from fttpnn_pin.sim.engine import native_module
-from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.metrics import summarize
+from fttpnn_pin.sim.run import simulate
 
 ENGINES = ("python", "compiled") if native_module()[0] is not None else ("python",)
 SHORT = ["timing.duration=0.01"]

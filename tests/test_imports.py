@@ -63,7 +63,7 @@ def test_simulate_imports_nothing_heavy(tmp_path: Path) -> None:
     assert found["code"] == 0
     assert "fttpnn_pin.cli.main" in found["import"]  # type: ignore[operator]
     assert _heavy(found["import"]) == []  # the command line itself
-    assert "pinocchio" in found["run"] and "fttpnn_pin.sim.loop" in found["run"]  # type: ignore[operator]
+    assert "pinocchio" in found["run"] and "fttpnn_pin.sim.engine" in found["run"]  # type: ignore[operator]
     assert _heavy(found["run"]) == []  # and the whole command: arm, plausibility, run, save
 
 

@@ -24,10 +24,10 @@ from fttpnn_pin.control.registry import REGISTRY, register_controller
 from fttpnn_pin.model.urdf import resolve_urdf_path
 from fttpnn_pin.scenario import Scenario, apply_overrides, load_scenario
 from fttpnn_pin.sim.engine import native_module
-from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.metrics import summarize
 from fttpnn_pin.sim.outcome import feasibility_text
 from fttpnn_pin.sim.results import Run, load_run
+from fttpnn_pin.sim.run import simulate
 from fttpnn_pin.viz import any_arm, style
 from fttpnn_pin.viz.joints import LIMIT_LABELS, plot_joints
 from fttpnn_pin.viz.paper import plot_torque

@@ -10,8 +10,8 @@ import pytest
 from matplotlib.figure import Figure
 
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.results import Run
+from fttpnn_pin.sim.run import simulate
 from fttpnn_pin.viz import paper as plots
 from fttpnn_pin.viz import studies as plots_studies
 from fttpnn_pin.viz import style

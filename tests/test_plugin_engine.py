@@ -29,7 +29,7 @@ from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.scenario.core import apply_overrides, paper_scenario
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.engine import native_module
-from fttpnn_pin.sim.loop import simulate
+from fttpnn_pin.sim.run import simulate
 from fttpnn_pin.sim.setup import prepare
 
 native, why = native_module()

@@ -28,9 +28,9 @@ from fttpnn_pin.errors import ConfigError
 from fttpnn_pin.scenario.core import apply_overrides, load_scenario
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.engine import native_module
-from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.metrics import summarize
 from fttpnn_pin.sim.real_arm import joint_limits
+from fttpnn_pin.sim.run import simulate
 from fttpnn_pin.sim.setup import prepare
 
 ENGINES = ("python", "compiled") if native_module()[0] is not None else ("python",)

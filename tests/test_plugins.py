@@ -38,7 +38,7 @@ from fttpnn_pin.scenario.core import (
 )
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.engine import native_module
-from fttpnn_pin.sim.loop import simulate
+from fttpnn_pin.sim.run import simulate
 from fttpnn_pin.sim.setup import prepare
 from fttpnn_pin.study.expand import expand, run_id, scenario_hash
 from fttpnn_pin.study.study_file import load_study

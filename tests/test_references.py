@@ -309,7 +309,7 @@ def test_compiled_reference_of_time_equals_the_python_one(kind: str) -> None:
     """The engine's own evaluation at any t (the continuous loop's), off the grid and past
     both ends, against :meth:`Trajectory.evaluate`: 1e-15 of the reference's scale (the
     same formulas; Horner's rule on the same coefficients for waypoints)."""
-    from fttpnn_pin.sim.loop import native_reference
+    from fttpnn_pin.sim.engine import native_reference
 
     scenario = apply_overrides(load_scenario(None), [*CONTINUOUS, *KINDS[kind]])
     ref = native_reference(select("compiled"), scenario)

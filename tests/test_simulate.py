@@ -8,9 +8,9 @@ import pytest
 
 from fttpnn_pin.errors import ConfigError, FunnelViolationError, SimulationDiverged
 from fttpnn_pin.scenario import apply_overrides, paper_scenario
-from fttpnn_pin.sim.loop import simulate
 from fttpnn_pin.sim.metrics import summarize
 from fttpnn_pin.sim.results import load_run
+from fttpnn_pin.sim.run import simulate
 
 
 @pytest.fixture(scope="module")

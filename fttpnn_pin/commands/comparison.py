@@ -26,9 +26,9 @@ from ..files import KINDS, atomic_write_text, check_output_folder, json_text, st
 from ..scenario.core import Scenario, apply_overrides, load_scenario
 from ..scenario.resolve import arm_for
 from ..sim.engine import ENGINES
-from ..sim.loop import run_prepared
 from ..sim.metrics import scenario_divergence, summarize
 from ..sim.results import Run
+from ..sim.run import run_prepared
 from ..sim.setup import check_memory, prepare
 from .tables import format_table, limit_warnings, what_ran_line
 

@@ -6,7 +6,7 @@ scenario table ``[controllers.<name>]`` as a plain dict, ``start(setup)`` and
 per control period with the one :class:`~fttpnn_pin.control.base.Measurement` record every
 built-in law reads, and returns the joint torque to hold over the period: nothing in it
 knows which loop calls it: the compiled plant loop calls the same object between its C++
-periods (:mod:`fttpnn_pin.sim.loop`), the Python loop between its Python ones.
+periods (:mod:`fttpnn_pin.sim.engine.compiled`), the Python loop between its Python ones.
 
 :class:`PluginAdapter` makes one a :class:`~fttpnn_pin.control.base.Controller` the loops
 run: it checks every torque (shape (n,), finite), turns anything the plugin raises into a

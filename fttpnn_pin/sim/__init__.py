@@ -4,12 +4,24 @@ what a run records, the :class:`Run` it returns, and its metrics."""
 from __future__ import annotations
 
 from .batch import batchable, simulate_batch
-from .continuous import METHOD, python_continuous, reference_point
 from .derive import RunArrays
 from .diagnosis import PAPER_CIRCLE_RADIUS, PAPER_PERIOD, divergence_hint
-from .engine import ENGINES, control_spec, native_arm, native_module, select
+from .engine import (
+    ENGINES,
+    METHOD,
+    Engine,
+    LoopResult,
+    control_spec,
+    engine_for,
+    native_arm,
+    native_module,
+    python_continuous,
+    reference_point,
+    run_loop,
+    select,
+)
 from .export import ARRAY_UNITS, EXPORT_FORMATS, array_units, export_name, export_run
-from .loop import LoopResult, finish, run_loop, run_prepared, simulate
+from .finish import finish
 from .metrics import (
     BAND,
     Divergence,
@@ -33,6 +45,7 @@ from .real_arm import (
 )
 from .recorder import Recorder
 from .results import REQUIRED_ARRAYS, Run, check_layout, load_run
+from .run import run_prepared, simulate
 from .setup import (
     Prepared,
     available_memory,
@@ -55,6 +68,7 @@ __all__ = [
     "REQUIRED_ARRAYS",
     "WILSON_Z",
     "Divergence",
+    "Engine",
     "EstimateErrors",
     "JointInertias",
     "JointLimits",
@@ -73,6 +87,7 @@ __all__ = [
     "check_memory",
     "control_spec",
     "divergence_hint",
+    "engine_for",
     "export_name",
     "export_run",
     "finish",

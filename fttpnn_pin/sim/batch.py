@@ -2,12 +2,13 @@
 T threads, with no Python between their periods.
 
 :func:`simulate_batch` takes :func:`~fttpnn_pin.sim.setup.prepare`-d runs and returns, in
-their order, what :func:`~fttpnn_pin.sim.loop.run_prepared` would have made of each: its
+their order, what :func:`~fttpnn_pin.sim.run.run_prepared` would have made of each: its
 :class:`~fttpnn_pin.sim.results.Run` (the same bytes, arrays and meta) or its
 :class:`~fttpnn_pin.errors.SimulationDiverged` (the same time, step, reason and hint),
 returned in its place rather than raised, so one run's divergence leaves the others' results.
 
-The compiled part (src/native/engine.cpp, ``run_batch``): every sampled run of a built-in
+The compiled part (src/native/engine.cpp, ``run_batch``, through the compiled engine's
+:meth:`~fttpnn_pin.sim.engine.CompiledEngine.run_batch`): every sampled run of a built-in
 law gets its own engine run (its arms, so its own Pinocchio ``Data``, and its own law
 state) writing into its own preallocated log; T ``std::thread`` s take the next run's index
 from an atomic counter and step it to its end with the GIL released. No two runs share a
@@ -30,16 +31,13 @@ from types import ModuleType
 from ..control.registry import controller_info
 from ..errors import ConfigError, SimulationDiverged
 from .diagnosis import divergence_hint
-from .engine import select
-from .loop import LoopResult, engine_divergence, engine_fits, finish, native_stepper, run_prepared
-from .plant import joint_damping
+from .engine import POLL, CompiledEngine, engine_fits, select
+from .finish import finish
 from .results import Run
+from .run import run_prepared
 from .setup import Prepared, check_memory
 
 __all__ = ["POLL", "batchable", "cores", "simulate_batch"]
-
-POLL = 0.01
-"""How often the calling thread checks Python's signals while a batch runs [s]."""
 
 
 def cores() -> int:
@@ -73,7 +71,7 @@ def simulate_batch(
     Returns:
         per run, in the given order, its :class:`Run` (``wall_time``: its own stepping time
         [s]) or the :class:`SimulationDiverged` it ended with (with its hint), exactly what
-        :func:`~fttpnn_pin.sim.loop.run_prepared` returns or raises for it.
+        :func:`~fttpnn_pin.sim.run.run_prepared` returns or raises for it.
 
     Raises:
         ConfigError: ``threads`` below 1, a run given twice, or the batch's logs would not
@@ -115,18 +113,9 @@ def _step(
     results: list[Run | SimulationDiverged | None],
 ) -> None:
     """The compiled batch of ``runs``; each one's result into ``results[where[j]]``."""
-    made = [native_stepper(run, module) for run in runs]
-    statuses = module.run_batch([stepper for stepper, _log, _at in made], threads, POLL)
-    for j, (run, (_stepper, log, payload_step), status) in enumerate(
-        zip(runs, made, statuses, strict=True)
-    ):
-        code, step, value, *_rest, wall = status
-        if code == 0:  # only a Ctrl-C pauses a batch's run, and it raised in run_batch
-            raise RuntimeError(f"engine: a batch's run stopped at step {step} unfinished")
-        if code == 1:
-            looped = LoopResult(log, joint_damping(run.arm), payload_step, float(wall),
-                                {"engine": "compiled"})  # fmt: skip
+    stepped = CompiledEngine(module).run_batch(runs, threads)
+    for j, (run, looped) in enumerate(zip(runs, stepped, strict=True)):
+        if isinstance(looped, SimulationDiverged):
+            results[where[j]] = looped.with_hint(divergence_hint(run, looped))
+        else:
             results[where[j]] = finish(run, looped)
-            continue
-        exc = engine_divergence(code, int(step), float(value), run.reference, run.scenario.guard)
-        results[where[j]] = exc.with_hint(divergence_hint(run, exc))

@@ -375,9 +375,9 @@ def chain_changed(tau_cmd: np.ndarray, tau: np.ndarray, lag: float = 0.0) -> np.
 
     The lag is not a limit: it shapes every sample, so with a lag (``a`` > 0) the applied
     torque is compared with the lag of the command itself, ``tau[k-1] + a (tau_cmd[k] -
-    tau[k-1])`` (``tau[-1]`` = 0, the chain's own formula, ``fttpnn_pin.sim.loop.actuate``),
-    to a few ulps of the operands; without one, ``tau`` with ``tau_cmd`` exactly (an
-    unchanged command passes the chain bit for bit).
+    tau[k-1])`` (``tau[-1]`` = 0, the chain's own formula,
+    ``fttpnn_pin.sim.engine.python.actuate``), to a few ulps of the operands; without one,
+    ``tau`` with ``tau_cmd`` exactly (an unchanged command passes the chain bit for bit).
 
     Args:
         tau_cmd: (N, n) the controller's command [N m].

@@ -28,10 +28,10 @@ from ..model.arm import Arm
 from ..scenario.core import Scenario
 from ..scenario.discrete import RHO, Sizing, size_gains
 from ..scenario.resolve import arm_for
-from .loop import simulate
 from .metrics import CHATTER_DEADBAND, chatter_hz, chatter_limit
 from .outcome import funnel_held
 from .results import Run
+from .run import simulate
 from .setup import initial_state, one_lap
 
 __all__ = [

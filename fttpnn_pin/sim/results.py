@@ -143,7 +143,7 @@ class Run:
             same run's files differ).
         derived: names of arrays that are what the meta and the kept arrays rebuild
             (:mod:`fttpnn_pin.sim.derive`), so :meth:`save` leaves them out: set by
-            :func:`~fttpnn_pin.sim.loop.finish` and by loading a v2 file; () keeps every array.
+            :func:`~fttpnn_pin.sim.finish.finish` and by loading a v2 file; () keeps every array.
     """
 
     arrays: Mapping[str, np.ndarray]

@@ -142,8 +142,8 @@ def run_task(task: Task) -> Record:
         run that did not finish) [s].
     """
     from ..scenario.core import scenario_from_dict
-    from ..sim.loop import simulate
     from ..sim.metrics import scenario_divergence, summarize
+    from ..sim.run import simulate
     from .measure import reduce_run
 
     _killed_here(task)
@@ -242,7 +242,7 @@ def _start_worker(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked copy: not the command's handler
     claim_blas_buffer()  # a spawned worker under ``ulimit -v``: as the command does
-    from ..sim import engine, loop  # noqa: F401  (the package, pinocchio, the compiled loop)
+    from ..sim import engine, run  # noqa: F401  (the package, pinocchio, the engines)
 
     engine.select("auto")
 

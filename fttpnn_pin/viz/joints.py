@@ -99,7 +99,7 @@ def _worst_past(values: np.ndarray, low: float, high: float) -> tuple[int, float
 
 def _envelope(ax: Axes, stall: float, no_load: float) -> None:
     """The speed-torque envelope in the (q̇, τ) plane: driving (τ q̇ > 0) |τ| <= stall
-    (1 - |q̇| / no_load), braking |τ| <= stall (fttpnn_pin.sim.loop.actuate)."""
+    (1 - |q̇| / no_load), braking |τ| <= stall (fttpnn_pin.sim.engine.python.actuate)."""
     w = np.linspace(0.0, 1.2 * no_load, 50)
     driving = stall * np.maximum(0.0, 1.0 - w / no_load)
     ax.plot(w, driving, label=LIMIT_LABELS["envelope"], **_ACTUATOR)

@@ -1,12 +1,21 @@
-"""Which engine runs the loop: the compiled one (:mod:`fttpnn_pin.sim.native`), or the Python
-reference loop when the compiled part is not installed.
+"""The bridge to the compiled module (:mod:`fttpnn_pin.sim.native`, built from src/native):
+which engine is asked for (:func:`select`), and the module's view of a run — the arms rebuilt
+from the loaded ``pin.Model`` (:func:`native_arm`), the controller's parameters
+(:func:`control_spec`), the loop's settings, the log's arrays — for both compiled engines.
+
+Why a module of its own, not part of :mod:`~fttpnn_pin.sim.engine.compiled`: the compiled
+sampled engine and the compiled continuous one (:mod:`~fttpnn_pin.sim.engine.continuous`)
+both speak to the module with these same pieces, and no engine module imports another
+(tests/test_architecture.py); this is not an engine (it steps nothing), it is what the two
+share, as :mod:`~fttpnn_pin.sim.engine.base` is what all three share. Not ``native.py``: that
+is the compiled module's own name one package up.
 
 The compiled engine runs the whole step loop in C++ — kinematics, the control law, the
 actuator, ZOH + RK4 on Pinocchio's ABA, recording — with no Python in between: it is
 Pinocchio's own ABA (its headers, compiled into the module) on a model rebuilt joint by joint
 from the loaded ``pin.Model`` (:func:`native_arm`). The Python loop of
-:mod:`fttpnn_pin.sim.loop` is the reference it is tested against (tests/test_native.py: every
-law and every Pinocchio call on random states, and whole runs).
+:mod:`fttpnn_pin.sim.engine.python` is the reference it is tested against
+(tests/test_native.py: every law and every Pinocchio call on random states, and whole runs).
 
 If the module cannot be imported (the package was installed where it could not be built, or
 ``FTTPNN_PIN_ENGINE=python`` asks for the reference), runs use the Python loop and
@@ -15,6 +24,7 @@ If the module cannot be imported (the package was installed where it could not b
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from types import ModuleType
@@ -23,18 +33,29 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..control.nullspace import NullSpaceTerm
-from ..control.registry import controller_info
-from ..errors import ConfigError
-from ..model.arm import Arm
-from ..model.configuration import is_continuous
-from ..scenario.core import Scenario
+from ...control.base import Reference
+from ...control.nullspace import NullSpaceTerm
+from ...control.registry import controller_info
+from ...errors import ConfigError, SimulationDiverged
+from ...model.arm import Arm
+from ...model.configuration import is_continuous
+from ...scenario.core import Scenario
+from ...scenario.parts import Guard
+from ..plant import with_tip_mass
+from ..recorder import Recorder
+from ..setup import Prepared
 
 __all__ = [
     "ENGINES",
+    "arm_refusal",
     "control_spec",
+    "engine_divergence",
+    "engine_fits",
     "native_arm",
+    "native_arms",
+    "native_buffers",
     "native_module",
+    "native_settings",
     "select",
 ]
 
@@ -53,7 +74,7 @@ def native_module() -> tuple[ModuleType | None, str]:
     if os.environ.get("FTTPNN_PIN_ENGINE", "").lower() == "python":
         return None, "FTTPNN_PIN_ENGINE=python asks for the Python reference loop"
     try:
-        from . import native  # type: ignore[attr-defined]
+        from .. import native  # type: ignore[attr-defined]
     except ImportError as exc:
         return None, f"the compiled engine is not installed ({exc})"
     return native, ""
@@ -153,15 +174,16 @@ def control_spec(
     arm, the null-space term the loop adds to every law's torque)."""
     info = controller_info(name)
     spec = module.ControlSpec()
-    # a plugin's torque comes from its Python law (loop._python_law): the engine adds the rest
+    # a plugin's torque comes from its Python law (compiled._python_law): the engine adds
+    # the rest
     section = "external" if info.plugin is not None else info.section
     spec.kind = getattr(module.Kind, section)
     if info.name == "fttpnn_aw" and torque_limit is not None and np.any(np.isfinite(torque_limit)):
         spec.freeze_limit = np.asarray(torque_limit, dtype=float).tolist()
     if info.section == "fttpnn":
-        from ..control.fttpnn import EPS_LIMIT
-        from ..control.funnel import Funnel
-        from ..control.rbf import node_centres
+        from ...control.fttpnn import EPS_LIMIT
+        from ...control.funnel import Funnel
+        from ...control.rbf import node_centres
 
         g = scenario.fttpnn
         funnel = Funnel(scenario.funnel)
@@ -196,3 +218,106 @@ def control_spec(
         spec.nullspace_kp, spec.nullspace_kd, spec.nullspace_damping = p.kp, p.kd, p.damping
         spec.posture = np.asarray(nullspace.posture, dtype=float).tolist()
     return spec
+
+
+def engine_fits(module: ModuleType, arm: Arm) -> bool:
+    """Whether the compiled engine holds this arm: its joints within ``MAX_DOF``, and a pose
+    or redundant task only on an engine built for whole arms."""
+    whole = arm.pose or arm.n != arm.m
+    if whole and not hasattr(module.ArmSpec(), "pose"):
+        return False
+    return arm.n <= int(getattr(module, "MAX_DOF", 6))
+
+
+def arm_refusal(module: ModuleType, arm: Arm) -> str | None:
+    """Why the compiled engine ``module`` cannot run ``arm`` (None: it can, :func:`engine_fits`):
+    the one line of the ConfigError when the compiled engine was asked for by name."""
+    if engine_fits(module, arm):
+        return None
+    # an engine built before whole arms (n = m position tasks only), or a longer arm than its
+    # fixed-size matrices hold
+    return (
+        f"the installed compiled engine cannot run this arm ({arm.n} joints, a "
+        f"{arm.task} task; it holds up to {getattr(module, 'MAX_DOF', 6)} joints"
+        + ("" if hasattr(module.ArmSpec(), "pose") else " and n = m position tasks")
+        + "): rebuild it (pip install -e .) or use --engine python"
+    )
+
+
+def engine_divergence(
+    code: int,
+    step: int,
+    value: float,
+    ref: Reference,
+    guard: Guard,
+    time_at: float | None = None,
+) -> SimulationDiverged:
+    """The divergence a compiled run reported (status codes of engine.hpp: 2 the torque
+    guard, 3 the speed guard, 4 a singular Jacobian, 5 the integrator's step underflowed)
+    at instant ``step`` (``time_at`` [s]: the continuous mode's own time)."""
+    t = float(ref.t[min(step, ref.t.size - 1)]) if time_at is None else time_at
+    if code == 2:
+        reason = guard.torque_reason(value)
+    elif code == 3:
+        reason = guard.speed_reason(value)
+    elif code == 4:
+        reason = "the Jacobian is singular"
+    else:
+        reason = f"the integrator's step fell to {value:.3g} s"
+    return SimulationDiverged(t, step, reason)
+
+
+def native_settings(module: ModuleType, run: Prepared, log: Recorder) -> Any:
+    """The compiled loop's settings both of its modes share."""
+    timing, guard, arm = run.scenario.timing, run.scenario.guard, run.arm
+    loop = module.Loop()
+    loop.steps, loop.dt = timing.steps, timing.control_period
+    loop.model_every = log.model_every
+    loop.max_torque, loop.max_speed = guard.max_torque, guard.max_joint_speed
+    loop.damping = np.array(arm.model.damping, dtype=float)
+    loop.torque_limit = run.real.torque_limit
+    friction = run.real.friction
+    if friction is not None:  # the plant's friction, at every integrator stage
+        loop.friction_velocity = friction.velocity
+        if friction.viscous is not None:
+            loop.viscous = friction.viscous
+        if friction.coulomb is not None:
+            loop.coulomb = friction.coulomb
+    return loop
+
+
+def native_arms(module: ModuleType, run: Prepared) -> dict[str, Any]:
+    """The compiled arms (the plant, its payload-carrying twin, the controller's nominal
+    model) and the controller, as keyword arguments of both compiled modes."""
+    scenario, arm, real = run.scenario, run.arm, run.real
+    mass = scenario.payload.mass
+    plant_arm = dataclasses.replace(arm, model=real.plant)
+    heavier = native_arm(module, arm, with_tip_mass(plant_arm, mass).model) if mass > 0 else None
+    return {
+        "plant": native_arm(module, arm, real.plant),
+        "nominal": native_arm(module, arm),
+        "payload": heavier,
+        "control": control_spec(
+            module, run.controller_name, scenario, arm, real.torque_limit, run.nullspace
+        ),
+    }
+
+
+def native_buffers(log: Recorder) -> dict[str, np.ndarray | None]:
+    """The log's arrays the compiled loop writes into, as keyword arguments."""
+    model, state = log.model, log.state
+    return {
+        "q": state["q"],
+        "dq": state["dq"],
+        "tau": state["tau"],
+        "x": state["x"],
+        "dx": state["dx"],
+        "hx_true": model["Hx_true"],
+        "cx_true": model["Cx_true"],
+        "gx_true": model["gx_true"],
+        "tau_cmd": state["tau_cmd"],
+        "eps": log.eps,
+        "hx_hat": model.get("Hx_hat"),
+        "cx_hat": model.get("Cx_hat"),
+        "gx_hat": model.get("gx_hat"),
+    }
