@@ -1,5 +1,7 @@
 """The layout the README promises, read from the source: each layer imports only from the
-layers below it, no module-level import cycle, no private name imported across modules."""
+layers below it, no module-level import cycle, no private name imported across modules; and
+within sim, the engines (fttpnn_pin.sim.engine) below the result and the batch, one module
+per engine."""
 
 from __future__ import annotations
 
@@ -119,6 +121,54 @@ def test_a_layer_imports_only_from_the_layers_below(module: str) -> None:
         if LAYERS.index(_layer(target)) > rank and (module, target) not in ALLOWED_UPWARD
     ]
     assert upward == []
+
+
+ENGINE = "fttpnn_pin.sim.engine"
+ENGINE_SHARED = (f"{ENGINE}.base", f"{ENGINE}.bridge")
+"""What the engines share: the protocol (base) and the compiled module's bridge (bridge)."""
+ENGINE_MODULES = sorted(m for m in MODULES if m.startswith(f"{ENGINE}.") and m not in ENGINE_SHARED)
+"""One module per engine (the Python reference, the compiled sampled, the continuous)."""
+ABOVE_ENGINES = ("fttpnn_pin.sim.finish", "fttpnn_pin.sim.run", "fttpnn_pin.sim.batch")
+"""The result and the batch: they call the engines, never the other way round."""
+
+
+def _engine_layer_breaches(module: str, imports: list[tuple[str, str, int]]) -> list[str]:
+    """What ``module`` (of the engine package) imports against the engine sub-layer: the
+    result, the batch or the ``sim`` package's ``__init__`` (which imports both; its
+    compiled ``native`` is no Python module); and, for an engine module or a shared one,
+    another engine module or the engine package's ``__init__`` (which imports every engine):
+    an engine reaches another only through what they share."""
+    breaches = []
+    for target, name, line in imports:
+        above = target in ABOVE_ENGINES or (target == "fttpnn_pin.sim" and name != "native")
+        engine = target == ENGINE or (target in ENGINE_MODULES and target != module)
+        if above or (engine and module != ENGINE):
+            breaches.append(f"{module}:{line} imports {target} {name}".rstrip())
+    return breaches
+
+
+def test_the_engine_check_sees_a_breach() -> None:
+    """The check below must be able to fail: an engine importing another engine, the result
+    or the batch, or the engine package, is caught; what they share is not."""
+    python, compiled = f"{ENGINE}.python", f"{ENGINE}.compiled"
+    assert {python, compiled, f"{ENGINE}.continuous"} <= set(ENGINE_MODULES)
+    bad = [(compiled, "native_stepper", 3), ("fttpnn_pin.sim.finish", "finish", 4),
+           ("fttpnn_pin.sim.batch", "", 5), ("fttpnn_pin.sim", "simulate", 6),
+           (ENGINE, "Engine", 7)]  # fmt: skip
+    assert len(_engine_layer_breaches(python, bad)) == len(bad)
+    assert len(_engine_layer_breaches(f"{ENGINE}.base", bad)) == len(bad)
+    fine = [(f"{ENGINE}.base", "LoopResult", 1), (f"{ENGINE}.bridge", "native_arm", 2),
+            ("fttpnn_pin.sim", "native", 3), ("fttpnn_pin.sim.setup", "Prepared", 4)]  # fmt: skip
+    assert _engine_layer_breaches(python, fine) == []
+    assert _engine_layer_breaches(ENGINE, [(python, "PythonEngine", 1)]) == []
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m.startswith(ENGINE)))
+def test_the_engines_are_below_the_result_and_one_module_each(module: str) -> None:
+    """fttpnn_pin.sim.engine is a sub-layer of sim: its modules import neither the result
+    (sim.finish), a whole run (sim.run) nor the batch (sim.batch); each engine module
+    imports no other engine module, only what they share (base, bridge)."""
+    assert _engine_layer_breaches(module, list(_imports(module, top_level_only=False))) == []
 
 
 @pytest.mark.parametrize("module", sorted(MODULES))
