@@ -1,5 +1,5 @@
 // Python bindings of the engine (nanobind): fttpnn_pin.sim.native. The Python side
-// (fttpnn_pin.sim.engine) builds the specs from a pin.Model and a scenario, allocates the
+// (fttpnn_pin.sim.engine.bridge) builds the specs from a pin.Model and a scenario, allocates the
 // output arrays and reads them back; this module only runs the loops.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>

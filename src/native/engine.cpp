@@ -171,7 +171,7 @@ void SampledRun::measure(int64_t k) {
   qm_ = history_q_[then];
   dqm_ = history_dq_[then];
   // The encoder reads angles: a continuous joint's is atan2(sin, cos), put back as (cos, sin)
-  // (as fttpnn_pin.sim.loop._Sensor).
+  // (as fttpnn_pin.sim.engine.python._Sensor).
   const bool turned =
       nominal_->continuous() && (loop_.q_quantum > 0.0 || loop_.q_noise != nullptr);
   if (!turned) {
@@ -316,8 +316,8 @@ Status SampledRun::advance(int64_t until) {
       command(ref, Measured{q_, dq_, x_, dx_, J_, Jdot_});
     }
     tau_ = tau_cmd_;
-    // The actuator chain, as fttpnn_pin.sim.loop.actuate: rate limit (against the previous
-    // applied torque), saturation, speed-torque envelope (at the plant's true dq), lag.
+    // The actuator chain, as fttpnn_pin.sim.engine.python.actuate: rate limit (against the
+    // previous applied torque), saturation, speed-torque envelope (at the plant's true dq), lag.
     for (int i = 0; i < n_; ++i) {
       const double rate = loop_.rate_limit.size() ? loop_.rate_limit[i] : INFINITY;
       if (std::isfinite(rate) && k > 0) {

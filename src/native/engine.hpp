@@ -1,11 +1,12 @@
 // The closed loop, compiled: the sampled-data loop and the continuous-time loop.
 //
-// Sampled (fttpnn_pin.sim.loop is the reference): every control period the controller reads
-// the measured state and the nominal arm's kinematics, returns a torque, the actuator applies
-// it (the actuator chain: rate limit, saturation, speed-torque envelope, lag) and holds it
-// while the plant, pinocchio::aba on the true model (its armature included) with the joints'
-// damping and friction at every stage, is integrated by fixed-step RK4. Continuous (fttpnn_pin.sim.continuous is the reference):
-// the same laws in continuous time, the closed loop one ODE in (q, dq, controller state),
+// Sampled (fttpnn_pin.sim.engine.python is the reference): every control period the controller
+// reads the measured state and the nominal arm's kinematics, returns a torque, the actuator
+// applies it (the actuator chain: rate limit, saturation, speed-torque envelope, lag) and holds
+// it while the plant, pinocchio::aba on the true model (its armature included) with the
+// joints' damping and friction at every stage, is integrated by fixed-step RK4. Continuous
+// (fttpnn_pin.sim.engine.continuous's python_continuous is the reference): the same laws in
+// continuous time, the closed loop one ODE in (q, dq, controller state),
 // integrated by the Dormand-Prince 5(4) pair with scipy's RK45 step control and dense output,
 // recorded on the control grid.
 #pragma once
