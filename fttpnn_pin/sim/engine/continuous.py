@@ -11,9 +11,11 @@ integrated by ode45 at RelTol 1e-3). The ODE's q is the n joint angles: on an ar
 continuous joints, each evaluation and the record take Pinocchio's configuration (their cos,
 sin) from them.
 
-The compiled engine integrates it with the Dormand-Prince 5(4) pair under scipy RK45's step
-control, error norm and dense output (src/native/engine.cpp); the Python reference here is
-:func:`scipy.integrate.solve_ivp` with ``method="RK45"`` on the same right-hand side. Both
+The compiled engine (:class:`CompiledContinuous`) integrates it with the Dormand-Prince 5(4)
+pair under scipy RK45's step control, error norm and dense output (src/native/engine.cpp,
+``run_continuous``); the Python reference here (:class:`PythonContinuous`,
+:func:`python_continuous`) is :func:`scipy.integrate.solve_ivp` with ``method="RK45"`` on the
+same right-hand side. Both
 record the run on the control grid t_k = k Ts (the same ``run.npz`` layout as a sampled
 run); the meta says the method, the tolerances and the steps taken, rejected and evaluated.
 """
