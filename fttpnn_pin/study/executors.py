@@ -155,7 +155,7 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
     failed record); those the compiled batch steps (built-in laws, sampled mode:
     :func:`fttpnn_pin.sim.batch.batchable`) go to one :func:`~fttpnn_pin.sim.batch.
     simulate_batch` call on ``threads`` threads, the others (plugins, continuous mode, the
-    Python engine) through :func:`~fttpnn_pin.sim.loop.run_prepared` one by one. Each run's
+    Python engine) through :func:`~fttpnn_pin.sim.run.run_prepared` one by one. Each run's
     summary and files are those :func:`run_task` of it alone writes, to the byte: the batch
     gives each run what its single run gives (tests/test_batch.py).
 
@@ -175,7 +175,7 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
     from ..scenario.core import scenario_from_dict
     from ..sim.batch import batchable, simulate_batch
     from ..sim.engine import select
-    from ..sim.loop import run_prepared
+    from ..sim.run import run_prepared
     from ..sim.setup import Prepared, prepare
 
     module = select("auto") if tasks else None
@@ -318,7 +318,7 @@ def _start_worker(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked copy: not the command's handler
     claim_blas_buffer()  # a spawned worker under ``ulimit -v``: as the command does
-    from ..sim import engine, loop  # noqa: F401  (the package, pinocchio, the compiled loop)
+    from ..sim import engine, run  # noqa: F401  (the package, pinocchio, the engines)
 
     engine.select("auto")
 
