@@ -67,7 +67,21 @@ def test_a_dask_cluster_gives_the_same_table_and_files(spec, reference, tmp_path
     executor.start()
     workers = executor.client.scheduler_info()["workers"]
     assert len(workers) == 2 and all("127.0.0.1" in w for w in workers)
+    # issue 34: neither the nanny's fixed mmap threshold nor the sampling profiler, which
+    # made a run's Python 2-3x slower on a Dask worker than in a local pool's
+    settings = executor.client.run(_worker_settings)
+    assert list(settings.values()) == [(None, False, "1")] * 2
     assert _run(spec, tmp_path / "out", executor) == reference
+
+
+def _worker_settings() -> tuple[str | None, bool, str | None]:
+    import os
+
+    import dask
+
+    return (os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            bool(dask.config.get("distributed.worker.profile.enabled")),
+            os.environ.get("OMP_NUM_THREADS"))  # fmt: skip
 
 
 @pytest.mark.parametrize("kind", ["local", "dask"])

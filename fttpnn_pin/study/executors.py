@@ -693,9 +693,16 @@ class DaskExecutor:
         if self.local:
             import dask
 
+            # Two of Dask's defaults cost the runs' Python in the cluster this command starts:
             # the workers' statistical profiler samples every thread's stack each 10 ms, on
-            # the GIL the runs' Python needs: off in the cluster this command starts
-            with dask.config.set({"distributed.worker.profile.enabled": False}):
+            # the GIL; and the nanny's MALLOC_TRIM_THRESHOLD_ (to give memory back) fixes
+            # glibc's mmap threshold at 128 KiB, so that every temporary array of a run's
+            # summary (a 1 s paper run's: 320 KiB) is mapped and faulted in anew: a run's
+            # Python took 2-3x as long as in a local pool's worker (bench/run.py --goals)
+            environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ") or {})
+            environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+            with dask.config.set({"distributed.worker.profile.enabled": False,
+                                  "distributed.nanny.pre-spawn-environ": environ}):
                 self.cluster = LocalCluster(
                     n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
                     processes=True, dashboard_address=None, host="127.0.0.1",
