@@ -142,8 +142,9 @@ def test_chunks_hold_enough_steps_and_leave_the_workers_balanced(spec, tmp_path)
     from fttpnn_pin.study.executors import CHUNK_STEPS, chunks
 
     tasks = _tasks(spec, tmp_path)  # 8 runs of 0.05 s: 1000 steps each
-    assert [len(c) for c in chunks(tasks, 2)] == [1] * 8  # 4 chunks a worker at least
-    assert [len(c) for c in chunks(tasks, 1)] == [2] * 4
+    assert [len(c) for c in chunks(tasks, 2)] == [1] * 8  # 8 chunks a worker at least
+    assert [len(c) for c in chunks(tasks, 1)] == [1] * 8
+    assert [len(c) for c in chunks(tasks * 4, 1)] == [4] * 8  # 32 runs, 8 chunks
     many = tasks * 1000  # the steps bind: 200 runs of 1000 steps
     cut = chunks(many, 2)
     assert [t for c in cut for t in c] == many  # in order, none lost or doubled

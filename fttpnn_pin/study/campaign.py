@@ -80,6 +80,7 @@ __all__ = [
     "announce",
     "finished_summary",
     "folder_lock",
+    "prefetch_thread",
     "resumable_stage",
     "run_file_problem",
     "run_runs",
@@ -726,6 +727,20 @@ def _prefetch(module: str) -> None:
         importlib.import_module(module)
 
 
+def prefetch_thread(
+    executor: InProcess | LocalPool | DaskExecutor, module: str
+) -> threading.Thread | None:
+    """A thread (not started) that imports ``module`` — the figures' Matplotlib, ~1 s —
+    while other processes run the runs: serial time turned into time shared with them.
+    None for runs in this process (there it would only take their core). Start it once the
+    workers are (``run_runs(started_workers=...)``): a thread alive at their start makes them
+    spawned, not forked (each importing the package anew, 1-2.5 s, on the cores the runs
+    need); join it before the figures (a failed import fails again there, with its error)."""
+    if isinstance(executor, InProcess):
+        return None
+    return threading.Thread(target=_prefetch, args=(module,), daemon=True)
+
+
 def _write_study(
     spec: StudySpec,
     target: Path,
@@ -738,15 +753,7 @@ def _write_study(
     """:func:`run_study` in its locked folder."""
     write_marker(target, "fttpnn-pin study", KINDS["study"])  # no manifest: the study rule
     atomic_write_text(target / "study.json", json_text(_plan(spec, runs)))
-    # The figures' imports (Matplotlib: ~1 s) while other processes run the runs: serial
-    # time turned into time shared with them (a 20-run study's whole-command speed-up).
-    # Started once the workers are: a thread alive at their start made them spawned, not
-    # forked (each importing the package anew, 1-2.5 s, on the cores the runs need).
-    drawing = (
-        None
-        if isinstance(executor, InProcess)
-        else threading.Thread(target=_prefetch, args=("fttpnn_pin.viz.study_figures",), daemon=True)
-    )
+    drawing = prefetch_thread(executor, "fttpnn_pin.viz.study_figures")
     executed = run_runs(
         runs, target / "runs", executor, title=f"study {spec.name}", stream=stream,
         keep=lambda run: keep_runs, label=lambda run: f"{run.id} {run.controller} "

@@ -97,8 +97,10 @@ WATCH_PERIOD = 0.5
 CHUNK_STEPS = 200_000
 """Control steps a chunk of runs sent to a local worker holds at least (a 10 s paper run:
 one run a chunk), so that the messages' cost (about a millisecond) is lost in the runs'."""
-CHUNKS_PER_WORKER = 4
-"""A study is cut into at least this many chunks per worker, so that the last ones balance."""
+CHUNKS_PER_WORKER = 8
+"""A plan is cut into at least this many chunks per worker, so that the last ones balance: a
+tune's batch of 32 runs of 1 s on 2 workers goes in chunks of 2, its barrier waiting at most
+one 2-run chunk (4 at a chunk of 4 runs: 0.3 s a batch)."""
 STOP_WAIT = 5.0
 """How long :meth:`LocalPool.close` waits for a worker to leave before it ends it [s]."""
 _PR_SET_PDEATHSIG = 1
@@ -701,8 +703,9 @@ class DaskExecutor:
             # Python took 2-3x as long as in a local pool's worker (bench/run.py --goals)
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ") or {})
             environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-            with dask.config.set({"distributed.worker.profile.enabled": False,
-                                  "distributed.nanny.pre-spawn-environ": environ}):
+            quiet = {"distributed.worker.profile.enabled": False,
+                     "distributed.nanny.pre-spawn-environ": environ}  # fmt: skip
+            with dask.config.set(quiet):
                 self.cluster = LocalCluster(
                     n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
                     processes=True, dashboard_address=None, host="127.0.0.1",

@@ -43,6 +43,7 @@ import contextlib
 import json
 import math
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
@@ -63,7 +64,7 @@ from ..files import (
 )
 from ..sim.outcome import feasible as feasible_verdict
 from ..sim.outcome import funnel_held, held_and_feasible, row_status
-from ..study.campaign import LARGE_RUNS, folder_lock, run_runs
+from ..study.campaign import LARGE_RUNS, folder_lock, prefetch_thread, run_runs
 from ..study.executors import DaskExecutor, InProcess, LocalPool, make_executor
 from ..study.expand import StudyRun, expand
 from .samplers import make_sampler
@@ -462,8 +463,11 @@ def run_tune(
             ),
         )
         with _quiet(), _executor(executor, jobs, dask) as where:
-            result = _loop(spec, target, budget, where, stream, started)
+            drawing = prefetch_thread(where, "fttpnn_pin.viz.style") if report else None
+            result = _loop(spec, target, budget, where, stream, started, drawing)
             if report:
+                if drawing is not None and drawing.ident is not None:
+                    drawing.join()
                 from .report import write_outputs
 
                 write_outputs(result, where, stream)
@@ -471,9 +475,28 @@ def run_tune(
         return result
 
 
+def _once(thread: threading.Thread | None) -> Any:
+    """A ``started_workers`` callback that starts ``thread`` if it has not started (a tune
+    calls the runner once a batch; the workers start at the first)."""
+
+    def start() -> None:
+        if thread is not None and thread.ident is None:
+            thread.start()
+
+    return start
+
+
 def _loop(
-    spec: TuneSpec, out: Path, budget: int, executor: Executor, stream: TextIO, started: float
+    spec: TuneSpec,
+    out: Path,
+    budget: int,
+    executor: Executor,
+    stream: TextIO,
+    started: float,
+    drawing: threading.Thread | None = None,
 ) -> TuneResult:
+    """The ask/run/tell loop; ``drawing`` (the report's imports) starts once the workers
+    are (:func:`~fttpnn_pin.study.campaign.prefetch_thread`)."""
     import optuna
 
     study = open_study(spec, out)
@@ -531,6 +554,7 @@ def _loop(
                 title=f"tune {spec.name} trials {first}-{end - 1}",
                 stream=stream,
                 label=label,
+                started_workers=_once(drawing),
             )
             result.runs_wall += time.perf_counter() - ran_started
             result.ran += len(executed.ran)
