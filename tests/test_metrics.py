@@ -138,3 +138,16 @@ def test_actuator_limits_name_the_stages_that_can_change_the_torque(actuator, li
     run = _run(np.zeros((11, 2)))
     meta = {**run.meta, "scenario": {**run.meta["scenario"], "actuator": actuator}}
     assert summarize(Run(run.arrays, meta))["actuator_limits"] == listed
+
+
+@pytest.mark.parametrize("rows", [1, 2, 8193, 20001])
+@pytest.mark.parametrize("joints", [1, 2, 6])
+def test_rms_per_joint_is_numpy_s_own_mean_to_the_bit(rows: int, joints: int) -> None:
+    """Issue 34: the summary's RMS torque by a running sum down the rows is numpy's
+    ``sqrt(mean(tau**2, axis=0))`` bit for bit, C-ordered or not, one joint or many."""
+    from fttpnn_pin.sim.metrics import rms_per_joint
+
+    rng = np.random.default_rng(rows * 10 + joints)
+    tau = rng.standard_normal((rows, joints)) * 10.0 ** rng.uniform(-6, 6, joints)
+    for layout in (tau, np.asfortranarray(tau), tau[::-1]):
+        assert rms_per_joint(layout).tobytes() == np.sqrt(np.mean(layout**2, axis=0)).tobytes()

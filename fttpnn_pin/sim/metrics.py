@@ -52,6 +52,7 @@ __all__ = [
     "energy",
     "feasibility",
     "limit_metrics",
+    "rms_per_joint",
     "scenario_divergence",
     "settling_time",
     "summarize",
@@ -319,6 +320,20 @@ def across(ufunc: np.ufunc, values: np.ndarray) -> np.ndarray:
     return out
 
 
+def rms_per_joint(tau: np.ndarray) -> np.ndarray:
+    """``sqrt(mean(tau**2, axis=0))`` of an (N, n) log [its unit], to the bit, in less time.
+
+    numpy reduces a C-ordered (N, n) array down its rows one row at a time (it pays per row:
+    0.38 ms for a 1 s paper run's 20,001 x 2), which for n >= 2 is a running sum from the
+    first row: ``np.add.accumulate`` down the rows makes the same sums (0.16 ms; checked to
+    the bit for N up to 400,001 and n from 2 to 7). A single column, or another layout,
+    numpy sums in its own (pairwise) order: it gets numpy's own call.
+    """
+    if tau.ndim != 2 or tau.shape[1] < 2 or tau.shape[0] == 0 or not tau.flags.c_contiguous:
+        return np.sqrt(np.mean(tau**2, axis=0))
+    return np.sqrt(np.add.accumulate(tau**2, axis=0)[-1] / tau.shape[0])
+
+
 def _limit(meta: dict[str, Any], key: str, n: int) -> np.ndarray:
     """A per-joint limit vector from a run's meta (inf where there is none, or none saved)."""
     values = (meta.get("joint_limits") or {}).get(key)
@@ -582,14 +597,18 @@ def chatter_amplitude(tau: np.ndarray, ts: float, cutoff: float) -> np.ndarray:
     return np.sqrt(weight @ power) / period
 
 
-def _torque_scale(meta: Mapping[str, Any], tau: np.ndarray) -> np.ndarray:
+def _torque_scale(
+    meta: Mapping[str, Any], tau: np.ndarray, rms: np.ndarray | None = None
+) -> np.ndarray:
     """Each joint's torque limit [N m]: the least of the actuator's ``torque_limit`` and
     ``stall_torque`` and the URDF's effort; for a joint without any, the largest RMS applied
     torque over the joints (the arm's working torque: an idle joint's own RMS would make its
-    rounding dither 100 %)."""
+    rounding dither 100 %; ``rms``: :func:`rms_per_joint` of ``tau``, if computed already)."""
     n = tau.shape[1]
     limit = np.minimum(_actuator_limit(meta, n), _limit(dict(meta), "effort", n))
-    working = float(np.sqrt(np.mean(tau**2, axis=0)).max()) if tau.size else 0.0
+    if rms is None and tau.size:
+        rms = rms_per_joint(tau)
+    working = float(rms.max()) if tau.size and rms is not None else 0.0
     return np.where(np.isfinite(limit), limit, working)
 
 
@@ -657,7 +676,9 @@ def _worst_applied_torque_ratio(run: Run) -> float | None:
     return float((np.abs(run.tau[:, finite]) / effort[finite]).max())
 
 
-def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetrics:
+def feasibility(
+    run: Run, limits: LimitMetrics | None = None, rms: np.ndarray | None = None
+) -> FeasibilityMetrics:
     """Could a real arm have performed this run? The reasons it could not, worst values too.
 
     Infeasible, in this order, for ``velocity`` when some |dq_i| exceeded the URDF's velocity
@@ -680,6 +701,7 @@ def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetr
     Args:
         run: a finished run.
         limits: its :func:`limit_metrics`, if already computed.
+        rms: its applied torque's :func:`rms_per_joint` [N m], if already computed.
 
     Returns:
         ``chatter_hz`` [1/s], ``chatter_hz_max`` (the ceiling applied) [1/s],
@@ -703,7 +725,7 @@ def feasibility(run: Run, limits: LimitMetrics | None = None) -> FeasibilityMetr
     ceiling = chatter_limit(scenario)
     cutoff = chatter_cutoff(scenario)
     amplitude = chatter_amplitude(tau, ts, cutoff)
-    scale = _torque_scale(meta, tau)
+    scale = _torque_scale(meta, tau, rms)
     relative = np.divide(amplitude, scale, out=np.zeros(n), where=scale > 0)
     amplitude_max = _evaluation(scenario, "chatter_amplitude_max", CHATTER_AMPLITUDE_MAX)
     ratio_max = _evaluation(scenario, "command_ratio_max", COMMAND_RATIO_MAX)
@@ -852,6 +874,7 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
     outside = across(np.logical_or, (e_all <= run.bound_lo) | (e_all >= run.bound_hi))
     first = float(t[np.argmax(outside)]) if outside.any() else None
     limits = limit_metrics(run)
+    rms = rms_per_joint(tau)
     rotation = _rotation_metrics(e_all[:, 3:], after) if pose else {}
     drift = run.arrays.get("nullspace_drift")
     nullspace = (
@@ -877,7 +900,7 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         peak_torque=float(np.abs(tau).max()),  # the applied torque (after the actuator)
         # a column at a time: numpy's max down the rows of (N, n) pays per row (10 ms here)
         peak_torque_per_joint=[float(np.abs(column).max()) for column in tau.T],
-        rms_torque_per_joint=np.sqrt(np.mean(tau**2, axis=0)).tolist(),
+        rms_torque_per_joint=rms.tolist(),
         funnel_violations=int(outside.sum()),
         time_outside_funnel=float(outside.sum() * ts),
         first_violation_time=first,
@@ -886,7 +909,7 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         **rotation,
         **nullspace,
         **limits,
-        **feasibility(run, limits),
+        **feasibility(run, limits, rms),
     )
 
 
