@@ -56,13 +56,14 @@ Prints, in one run:
    own engine times) per core, the floor the batch approaches. The machine is printed first.
 11. with ``--goals`` (that alone; issue 34's "must show"): the floor — one 1 s paper-arm
    run's engine time (FTTP-NN and PID alternated, mass drawn in [0.8, 1.2], each run alone in
-   this process, the mean over ``--repeat`` x 8 of each), times the runs, over 2 cores — and
-   against it, each from a fresh process: the whole ``fttpnn-pin study`` of 400 such runs on
-   ``--jobs 2``, on ``--dask local:1`` and ``--dask local:2``; and the whole ``fttpnn-pin
-   tune`` of 200 PID trials x 4 seeds of 1 s runs (TPE, batches of 8) on ``--jobs 2``. For
-   each: its wall time, its ratio to its floor, and the workers' share of it (their runs'
-   own wall times over workers x the command). The fastest of ``--repeat`` rounds, the
-   commands alternated within a round.
+   this process, the mean of 8 of each, timed just before each command: the machine's speed
+   drifts), times the runs, over 2 cores — and against it, each from a fresh process: the
+   whole ``fttpnn-pin study`` of 400 such runs on ``--jobs 2``, on ``--dask local:1`` and
+   ``--dask local:2``; and the whole ``fttpnn-pin tune`` of 200 PID trials x 4 seeds of 1 s
+   runs (TPE, batches of 8) on ``--jobs 2``. For each: its wall time, its ratio to its
+   floor, and the workers' share of it (their runs' own wall times over workers x the
+   command). Each case's best ratio over ``--repeat`` rounds, the commands alternated
+   within a round.
 """
 
 from __future__ import annotations
@@ -755,49 +756,57 @@ def goals(tmp: Path, repeat: int) -> None:
                                       ("fttpnn", "pid")),
         "tune 200 x 4, --jobs 2": (["tune", str(tune), "--jobs", "2"], 2, ("pid",)),
     }  # fmt: skip
-    best: dict[str, tuple[float, float]] = {}
-    engine: dict[str, float] = {}
+    # The machine's speed drifts by 20 % within minutes here, so each command has two
+    # floors: its runs timed alone just before it, and its runs' own engine times in their
+    # workers (timed in the same minutes, both cores busy); each case keeps its best round
+    best: dict[str, tuple[float, float, float, float]] = {}  # wall, alone, in-run, busy
     for round_ in range(max(1, repeat)):
-        for label, (args, workers, _controllers) in cases.items():
-            out = tmp / f"{round_}_{len(best)}_{label.split(',')[0].replace(' ', '_')}"
+        for case, (label, (args, workers, controllers)) in enumerate(cases.items()):
+            engine = engine_time(controllers, 1)
+            runs = 400 if args[0] == "study" else 800
+            alone = runs * float(np.mean(list(engine.values()))) / 2  # over the 2 cores
+            out = tmp / f"round{round_}_case{case}"
             wall, _err = _command([*args, "--out", str(out)])
-            if wall < best.get(label, (np.inf, 0.0))[0]:
-                best[label] = (wall, sum(_run_walls(out)) / (workers * wall))
-        for controller, seconds in engine_time(("fttpnn", "pid"), 1).items():
-            engine[controller] = min(engine.get(controller, np.inf), seconds)
-    print(f"engine time of one 1 s paper run, alone: FTTP-NN {engine['fttpnn']:.4f} s, PID "
-          f"{engine['pid']:.4f} s (the fastest round's mean of 8 each)")  # fmt: skip
-    floors = {}
-    for label, (args, _workers, controllers) in cases.items():
-        runs = 400 if args[0] == "study" else 800
-        per_run = float(np.mean([engine[c] for c in controllers]))
-        floors[label] = runs * per_run / 2  # over the machine's 2 cores, whatever the workers
-        wall, busy = best[label]
+            walls, loops = _run_walls(out)
+            in_run = sum(loops) / 2
+            if label not in best or wall / in_run < best[label][0] / best[label][2]:
+                best[label] = (wall, alone, in_run, sum(walls) / (workers * wall))
+    print(f"{'':>26}  {'wall':>6}  {'floor alone':>16}  {'floor in the run':>21}  busy")
+    for label, (wall, alone, in_run, busy) in best.items():
         print(
-            f"{label:>26}: {wall:6.1f} s  floor {floors[label]:5.1f} s  "
-            f"{wall / floors[label]:4.2f}x the floor;  workers busy {100 * busy:3.0f} %"
+            f"{label:>26}: {wall:5.1f} s  {alone:5.1f} s  {wall / alone:4.2f}x  "
+            f"{in_run:10.1f} s  {wall / in_run:4.2f}x  {100 * busy:3.0f} %"
         )
-    one, two = best["study 400, --dask local:1"][0], best["study 400, --dask local:2"][0]
-    pool = best["study 400, --jobs 2"][0]
-    print(f"Dask local:2 against local:1: {one / two:.2f}x faster (goal >= 1.8x); against "
-          f"--jobs 2: {pool / two:.2f}x")  # fmt: skip
+    one = best["study 400, --dask local:1"]
+    two = best["study 400, --dask local:2"]
+    pool = best["study 400, --jobs 2"]
     print(
-        "(floor: the runs x one run's engine time alone / 2 cores; goals: the study within "
-        "1.2x, the tune within 1.3x; busy: the runs' own wall times, each in its worker, "
-        "over workers x the whole command)"
+        f"Dask local:2 against local:1: {one[0] / two[0]:.2f}x the wall time, "
+        f"{(one[0] / one[2]) / (two[0] / two[2]):.2f}x on the runs' own engine times (goal >= "
+        f"1.8x); --jobs 2 against Dask local:2: {two[0] / pool[0]:.2f}x, "
+        f"{(two[0] / two[2]) / (pool[0] / pool[2]):.2f}x"
+    )
+    print(
+        "(floor alone: the runs x one run's engine time alone in this process (FTTP-NN and PID "
+        "alternated, the mean of 8 each), timed just before the command, / 2 cores; in the "
+        "run: the sum of the runs' own engine times in their workers / 2; goals: the study "
+        "within 1.2x, the tune within 1.3x; busy: the runs' own wall times over workers x the "
+        "whole command; each case's round with the least wall / floor in the run)"
     )
 
 
-def _run_walls(out: Path) -> list[float]:
-    """Each run's own wall time in its worker [s], from ``runs/<id>/wall.json``."""
+def _run_walls(out: Path) -> tuple[list[float], list[float]]:
+    """Each run's own wall time and engine time in its worker [s] (``runs/<id>/wall.json``)."""
     import json
 
-    walls = []
+    walls, loops = [], []
     for path in sorted((out / "runs").glob("*/wall.json")):
-        value = json.loads(path.read_text()).get("wall_time")
-        if isinstance(value, (int, float)):
-            walls.append(float(value))
-    return walls
+        times = json.loads(path.read_text())
+        if isinstance(times.get("wall_time"), (int, float)):
+            walls.append(float(times["wall_time"]))
+        if isinstance(times.get("loop_time"), (int, float)):
+            loops.append(float(times["loop_time"]))
+    return walls, loops
 
 
 if __name__ == "__main__":
