@@ -182,20 +182,12 @@ def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, mon
         assert mine == (tmp_path / "here" / task.id / "summary.json").read_bytes()
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
-def test_a_run_whose_worker_always_dies_is_started_attempts_times_then_failed(
-    spec, tmp_path, monkeypatch
-) -> None:
-    """A run that kills its worker every time (the test hook made to fire on every start, in
-    the forked workers that inherit it) is started exactly ATTEMPTS times, then recorded as
-    failed with that count; the other runs are unharmed."""
+def _always_killed(monkeypatch, victim: str, starts: Path) -> Path:  # type: ignore[no-untyped-def]
+    """Make the test hook fire on every start of ``victim``, in the forked workers that
+    inherit it, each start logging its worker's pid to ``starts`` (returned)."""
     import os
 
     from fttpnn_pin.study import executors
-
-    tasks = _tasks(spec, tmp_path / "pool")[:3]
-    victim = tasks[1].id
-    starts = tmp_path / "starts"
 
     def always_killed(task) -> None:  # type: ignore[no-untyped-def]
         if task.id == victim:
@@ -205,6 +197,22 @@ def test_a_run_whose_worker_always_dies_is_started_attempts_times_then_failed(
 
     monkeypatch.setattr(executors, "_killed_here", always_killed)
     monkeypatch.setattr(executors, "start_method", lambda: "fork")  # the hook is inherited
+    return starts
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers")
+def test_a_run_whose_worker_always_dies_is_started_attempts_times_then_failed(
+    spec, tmp_path, monkeypatch
+) -> None:
+    """A run that kills its worker every time (the test hook made to fire on every start, in
+    the forked workers that inherit it) is started exactly ATTEMPTS times, then recorded as
+    failed with that count; the other runs are unharmed."""
+
+    from fttpnn_pin.study import executors
+
+    tasks = _tasks(spec, tmp_path / "pool")[:3]
+    victim = tasks[1].id
+    starts = _always_killed(monkeypatch, victim, tmp_path / "starts")
     records: list[dict] = []
     pool = LocalPool(2)
     try:
@@ -230,23 +238,13 @@ def test_a_run_that_always_kills_its_batch_is_found_and_only_it_fails(
     run that kills every worker it starts in, second of a batch of three: the batch goes
     back one run a chunk, the two others finish, and the victim is started once in the
     batch and ATTEMPTS times alone, then recorded as failed."""
-    import os
 
     from fttpnn_pin.study import executors
 
     monkeypatch.setattr(executors, "CHUNKS_PER_WORKER", 1)
     tasks = _tasks(spec, tmp_path / "pool")[:3]
     victim = tasks[1].id
-    starts = tmp_path / "starts"
-
-    def always_killed(task) -> None:  # type: ignore[no-untyped-def]
-        if task.id == victim:
-            with open(starts, "a") as log:
-                log.write(f"{os.getpid()}\n")
-            os._exit(86)
-
-    monkeypatch.setattr(executors, "_killed_here", always_killed)
-    monkeypatch.setattr(executors, "start_method", lambda: "fork")
+    starts = _always_killed(monkeypatch, victim, tmp_path / "starts")
     records: list[dict] = []
     pool = LocalPool(1)
     try:
