@@ -31,7 +31,8 @@ Prints, in one run:
    workers, the figures and report included) and of its run phase (the time the command
    reports for running the runs, worker start-up included), and the serial remainder; then
    a worker's per-run overhead: a warm process's ``run_task`` of the study's first run
-   against the compiled loop's own time in it;
+   against the compiled loop's own time in it, and its phases one by one (reading the task,
+   prepare, the loop, finish, the summary, the file);
 7. a plugin controller's loop (``--plugin-only``: that alone; issue 23's goal: at most
    15 us a step beyond the plugin's own code): a trivial plugin (zero torque, its own time
    clocked inside it) on the compiled plant loop and on the Python one, against the built-in
@@ -85,6 +86,7 @@ from fttpnn_pin.control.measurement import measure
 from fttpnn_pin.scenario.resolve import arm_for
 from fttpnn_pin.sim.engine import reference_point
 from fttpnn_pin.sim.setup import prepare
+from fttpnn_pin.study.executors import Task
 
 
 def aba_floor(calls: int, scenario: Scenario | None = None) -> float:
@@ -627,6 +629,44 @@ def run_overhead(tmp: Path, study: Path, repeat: int) -> None:
     print(f"per-run overhead of a warm worker ({first.controller}, {first.scenario.timing.steps}"
           f" steps): task {wall:.3f} s, loop {loop:.3f} s: {wall - loop:.3f} s, "
           f"{100 * (wall - loop) / loop:.1f} % of the loop")  # fmt: skip
+    print(
+        "  of which, per phase (the fastest of "
+        + f"{max(1, repeat)}): "
+        + ", ".join(
+            f"{name} {1e3 * seconds:.2f} ms" for name, seconds in _phases(task, repeat).items()
+        )
+    )
+
+
+def _phases(task: Task, repeat: int) -> dict[str, float]:
+    """The phases of a warm worker's run of ``task`` [s], each the fastest of ``repeat``:
+    reading the task (``scenario_from_dict``), prepare, the engine's loop, finish (the Run
+    and its meta), the summary, and writing ``summary.json``."""
+    from fttpnn_pin.files import atomic_write_text, json_text
+    from fttpnn_pin.scenario.core import scenario_from_dict
+    from fttpnn_pin.sim import finish, run_loop, summarize
+
+    best: dict[str, float] = {}
+    folder = Path(task.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for _ in range(max(1, repeat)):
+        marks = [time.perf_counter()]
+        scenario = scenario_from_dict(task.scenario)
+        marks.append(time.perf_counter())
+        run = prepare(scenario, task.controller)
+        marks.append(time.perf_counter())
+        looped = run_loop(run)
+        marks.append(time.perf_counter())
+        result = finish(run, looped)
+        marks.append(time.perf_counter())
+        summary = summarize(result)
+        marks.append(time.perf_counter())
+        atomic_write_text(folder / "summary.json", json_text(summary))
+        marks.append(time.perf_counter())
+        names = ("reading the task", "prepare", "loop", "finish", "summary", "file")
+        for name, start, end in zip(names, marks, marks[1:], strict=False):
+            best[name] = min(best.get(name, np.inf), end - start)
+    return best
 
 
 TUNE = """
