@@ -370,3 +370,19 @@ def test_a_study_starts_its_workers_before_its_figure_thread(spec, tmp_path, mon
     _run(spec, tmp_path / "out", LocalPool(2))
     assert len(alive) == 2
     assert not any("_prefetch" in name for names in alive for name in names), alive
+
+
+def test_a_run_off_the_batch_counts_its_stepping_once(tmp_path, monkeypatch) -> None:
+    """A run the compiled batch does not step (here: the Python engine, asked for) runs on
+    the single path while the batch is prepared: its record's wall time holds its stepping
+    once (the batch's bookkeeping added it a second time: twice the loop)."""
+    from fttpnn_pin import apply_overrides, paper_scenario
+    from fttpnn_pin.scenario.core import scenario_to_dict
+    from fttpnn_pin.study.executors import Task, run_tasks
+
+    monkeypatch.setenv("FTTPNN_PIN_ENGINE", "python")
+    scenario = scenario_to_dict(apply_overrides(paper_scenario(), ["timing.duration=0.1"]))
+    run_tasks([Task("warm", "pid", scenario, str(tmp_path / "warm"))])  # the arm, kept
+    (record,) = run_tasks([Task("python", "pid", scenario, str(tmp_path / "python"))])
+    assert record["summary"]["failed"] is None and record["summary"]["engine"] == "python"
+    assert record["loop_time"] <= record["wall_time"] < 1.5 * record["loop_time"]

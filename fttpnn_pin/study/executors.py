@@ -183,7 +183,7 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
     module = select("auto") if tasks else None
     outcomes: list[Any] = [None] * len(tasks)  # Run, SimulationDiverged or FttpnnError
     scenarios: list[Any] = [None] * len(tasks)
-    own = [0.0] * len(tasks)  # each run's own time outside the batch's call [s]
+    own = [0.0] * len(tasks)  # each run's own time [s]: a single-path run's stepping too
     ready: list[tuple[int, Prepared]] = []
     for i, task in enumerate(tasks):
         _killed_here(task)
@@ -210,14 +210,13 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
         outcomes[i] = outcome
         shared -= getattr(outcome, "wall_time", 0.0)
     share = max(0.0, shared) / max(1, len(ready))
-    in_batch = {i for i, _run in ready}
+    for (i, _run), outcome in zip(ready, stepped, strict=True):  # its stepping, its share
+        own[i] += getattr(outcome, "wall_time", 0.0) + share
     records = []
     for i, task in enumerate(tasks):
         started = time.perf_counter()
         summary, loop_time = _write_run(task, scenarios[i], outcomes[i])
-        stepping = 0.0 if loop_time is None else loop_time
-        batched = share if i in in_batch else 0.0
-        wall = own[i] + stepping + batched + time.perf_counter() - started
+        wall = own[i] + time.perf_counter() - started
         records.append({"id": task.id, "summary": summary, "wall_time": wall,
                         "loop_time": loop_time})  # fmt: skip
     return records
