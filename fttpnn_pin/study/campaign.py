@@ -76,11 +76,11 @@ __all__ = [
     "RESUME_SUFFIX",
     "Executed",
     "PlannedRun",
+    "Prefetch",
     "StudyOutcome",
     "announce",
     "finished_summary",
     "folder_lock",
-    "prefetch_thread",
     "resumable_stage",
     "run_file_problem",
     "run_runs",
@@ -727,18 +727,38 @@ def _prefetch(module: str) -> None:
         importlib.import_module(module)
 
 
-def prefetch_thread(
-    executor: InProcess | LocalPool | DaskExecutor, module: str
-) -> threading.Thread | None:
-    """A thread (not started) that imports ``module`` — the figures' Matplotlib, ~1 s —
-    while other processes run the runs: serial time turned into time shared with them.
-    None for runs in this process (there it would only take their core). Start it once the
-    workers are (``run_runs(started_workers=...)``): a thread alive at their start makes them
-    spawned, not forked (each importing the package anew, 1-2.5 s, on the cores the runs
-    need); join it before the figures (a failed import fails again there, with its error)."""
-    if isinstance(executor, InProcess):
-        return None
-    return threading.Thread(target=_prefetch, args=(module,), daemon=True)
+class Prefetch:
+    """An import — the figures' Matplotlib, ~1 s — made in a thread while other processes run
+    the runs: serial time turned into time shared with them.
+
+    :meth:`start` goes in ``run_runs(started_workers=...)``: a thread alive when the workers
+    start makes them spawned, not forked (each importing the package anew, 1-2.5 s, on the
+    cores the runs need). It starts the thread once however often it is called (a tune calls
+    the runner a batch at a time), and never for runs in this process (there the import
+    would only take their core). :meth:`join` waits for a started one, before the figures;
+    a failed import fails again there, with its error.
+
+    Args:
+        executor: where the runs run.
+        module: the module to import (None: none, no figures will be drawn).
+    """
+
+    def __init__(self, executor: InProcess | LocalPool | DaskExecutor, module: str | None) -> None:
+        self._thread = (
+            None
+            if module is None or isinstance(executor, InProcess)
+            else threading.Thread(target=_prefetch, args=(module,), daemon=True)
+        )
+
+    def start(self) -> None:
+        """Start the import, if it is to be made and has not started."""
+        if self._thread is not None and self._thread.ident is None:
+            self._thread.start()
+
+    def join(self) -> None:
+        """Wait for the import, if it started."""
+        if self._thread is not None and self._thread.ident is not None:
+            self._thread.join()
 
 
 def _write_study(
@@ -753,18 +773,17 @@ def _write_study(
     """:func:`run_study` in its locked folder."""
     write_marker(target, "fttpnn-pin study", KINDS["study"])  # no manifest: the study rule
     atomic_write_text(target / "study.json", json_text(_plan(spec, runs)))
-    drawing = prefetch_thread(executor, "fttpnn_pin.viz.study_figures")
+    drawing = Prefetch(executor, "fttpnn_pin.viz.study_figures")
     executed = run_runs(
         runs, target / "runs", executor, title=f"study {spec.name}", stream=stream,
         keep=lambda run: keep_runs, label=lambda run: f"{run.id} {run.controller} "
         f"{_describe(run)}".rstrip(),
-        started_workers=(lambda: None) if drawing is None else drawing.start,
+        started_workers=drawing.start,
     )  # fmt: skip
     summaries, walls, todo, ran_wall = (executed.summaries, executed.walls, executed.ran,
                                         time.perf_counter() - started)  # fmt: skip
     atomic_write_text(target / "results.csv", results_csv(runs, summaries, walls))
-    if drawing is not None and drawing.ident is not None:
-        drawing.join()  # a failed import fails again, with its error, in _figures
+    drawing.join()  # a failed import fails again, with its error, in _figures
     figures = _figures(spec, runs, summaries, target)
     table = summary_tables(runs, summaries)
     counts = {k: sum(row_status(s) == k for s in summaries.values())

@@ -43,10 +43,9 @@ import contextlib
 import json
 import math
 import sys
-import threading
 import time
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
@@ -64,7 +63,7 @@ from ..files import (
 )
 from ..sim.outcome import feasible as feasible_verdict
 from ..sim.outcome import funnel_held, held_and_feasible, row_status
-from ..study.campaign import LARGE_RUNS, folder_lock, prefetch_thread, run_runs
+from ..study.campaign import LARGE_RUNS, Prefetch, folder_lock, run_runs
 from ..study.executors import DaskExecutor, InProcess, LocalPool, make_executor
 from ..study.expand import StudyRun, expand
 from .samplers import make_sampler
@@ -463,27 +462,15 @@ def run_tune(
             ),
         )
         with _quiet(), _executor(executor, jobs, dask) as where:
-            drawing = prefetch_thread(where, "fttpnn_pin.viz.style") if report else None
-            result = _loop(spec, target, budget, where, stream, started, drawing)
+            drawing = Prefetch(where, "fttpnn_pin.viz.style" if report else None)
+            result = _loop(spec, target, budget, where, stream, started, drawing.start)
             if report:
-                if drawing is not None and drawing.ident is not None:
-                    drawing.join()
+                drawing.join()
                 from .report import write_outputs
 
                 write_outputs(result, where, stream)
         result.wall = time.perf_counter() - started
         return result
-
-
-def _once(thread: threading.Thread | None) -> Any:
-    """A ``started_workers`` callback that starts ``thread`` if it has not started (a tune
-    calls the runner once a batch; the workers start at the first)."""
-
-    def start() -> None:
-        if thread is not None and thread.ident is None:
-            thread.start()
-
-    return start
 
 
 def _loop(
@@ -493,10 +480,10 @@ def _loop(
     executor: Executor,
     stream: TextIO,
     started: float,
-    drawing: threading.Thread | None = None,
+    started_workers: Callable[[], None] = lambda: None,
 ) -> TuneResult:
-    """The ask/run/tell loop; ``drawing`` (the report's imports) starts once the workers
-    are (:func:`~fttpnn_pin.study.campaign.prefetch_thread`)."""
+    """The ask/run/tell loop; ``started_workers`` is called when the workers are (each
+    batch's ``run_runs``: :class:`~fttpnn_pin.study.campaign.Prefetch`'s start)."""
     import optuna
 
     study = open_study(spec, out)
@@ -554,7 +541,7 @@ def _loop(
                 title=f"tune {spec.name} trials {first}-{end - 1}",
                 stream=stream,
                 label=label,
-                started_workers=_once(drawing),
+                started_workers=started_workers,
             )
             result.runs_wall += time.perf_counter() - ran_started
             result.ran += len(executed.ran)
