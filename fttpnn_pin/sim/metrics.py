@@ -606,9 +606,7 @@ def _torque_scale(
     rounding dither 100 %; ``rms``: :func:`rms_per_joint` of ``tau``, if computed already)."""
     n = tau.shape[1]
     limit = np.minimum(_actuator_limit(meta, n), _limit(dict(meta), "effort", n))
-    if rms is None and tau.size:
-        rms = rms_per_joint(tau)
-    working = float(rms.max()) if tau.size and rms is not None else 0.0
+    working = float((rms_per_joint(tau) if rms is None else rms).max()) if tau.size else 0.0
     return np.where(np.isfinite(limit), limit, working)
 
 
