@@ -165,12 +165,7 @@ def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, mon
     tasks = _tasks(spec, tmp_path / "pool")
     victim = tasks[2].id
     monkeypatch.setenv("FTTPNN_STUDY_KILL", victim)
-    records: list[dict] = []
-    pool = LocalPool(2)
-    try:
-        pool.run(tasks, records.append)
-    finally:
-        pool.close()
+    records = _pool_records(tasks, 2)
     assert sorted(r["id"] for r in records) == sorted(t.id for t in tasks)
     assert (tmp_path / "pool" / f".{victim}.killed").is_file()
     assert all(r["summary"]["failed"] is None for r in records)
@@ -180,6 +175,17 @@ def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, mon
     for task in tasks:
         mine = (Path(task.folder) / "summary.json").read_bytes()
         assert mine == (tmp_path / "here" / task.id / "summary.json").read_bytes()
+
+
+def _pool_records(tasks: list, jobs: int) -> list[dict]:
+    """The records of ``tasks`` run on a pool of ``jobs`` workers, closed after."""
+    records: list[dict] = []
+    pool = LocalPool(jobs)
+    try:
+        pool.run(tasks, records.append)
+    finally:
+        pool.close()
+    return records
 
 
 def _always_killed(monkeypatch, victim: str, starts: Path) -> Path:  # type: ignore[no-untyped-def]
@@ -213,12 +219,7 @@ def test_a_run_whose_worker_always_dies_is_started_attempts_times_then_failed(
     tasks = _tasks(spec, tmp_path / "pool")[:3]
     victim = tasks[1].id
     starts = _always_killed(monkeypatch, victim, tmp_path / "starts")
-    records: list[dict] = []
-    pool = LocalPool(2)
-    try:
-        pool.run(tasks, records.append)
-    finally:
-        pool.close()
+    records = _pool_records(tasks, 2)
     pids = starts.read_text().split()
     assert len(pids) == executors.ATTEMPTS == len(set(pids))  # each start, a worker lost
     assert sorted(r["id"] for r in records) == sorted(t.id for t in tasks)
@@ -245,12 +246,7 @@ def test_a_run_that_always_kills_its_batch_is_found_and_only_it_fails(
     tasks = _tasks(spec, tmp_path / "pool")[:3]
     victim = tasks[1].id
     starts = _always_killed(monkeypatch, victim, tmp_path / "starts")
-    records: list[dict] = []
-    pool = LocalPool(1)
-    try:
-        pool.run(tasks, records.append)
-    finally:
-        pool.close()
+    records = _pool_records(tasks, 1)
     assert [len(c) for c in executors.chunks(tasks, 1)] == [3]  # one batch at first
     assert len(starts.read_text().split()) == 1 + executors.ATTEMPTS
     failed = {r["id"]: r["summary"]["failed"] for r in records if r["summary"]["failed"]}
