@@ -168,6 +168,20 @@ def foreground_mask(
     return mask
 
 
+def trail_mask(image: np.ndarray, tol: float = 0.12) -> np.ndarray:
+    """Pixels of the tip's trail: within ``tol`` of its purple on every channel
+    (:data:`fttpnn_pin.viz.replay.scene.TRAIL_COLOR`). The page shows a piece of it once the
+    replay has passed that piece, so the count grows with the replay's time, where all the
+    foreground need not: the trail covers the green desired path it tracks, and the arm
+    covers more or less of both as it turns."""
+    from fttpnn_pin.viz.replay.scene import TRAIL_COLOR
+
+    purple = np.array([(TRAIL_COLOR >> shift) & 0xFF for shift in (16, 8, 0)]) / 255.0
+    mask = np.abs(image - purple).max(axis=2) < tol
+    mask[:_CONTROLS_ROWS] = False
+    return mask
+
+
 def arm_mask(image: np.ndarray) -> np.ndarray:
     """Pixels of the paper arm's links and tip: saturated blue, orange or red (shaded).
 

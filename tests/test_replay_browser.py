@@ -19,6 +19,7 @@ from browser import (
     regenerate_docs_screenshot,
     render,
     render_until,
+    trail_mask,
 )
 from replay_helpers import double_pendulum_urdf, synthetic_run
 
@@ -55,8 +56,9 @@ def test_page_plays_the_arm_offline(paper_page: Path, tmp_path: Path) -> None:
         assert_drawn(arm_mask(shot))
     moved = moved_pixels(early, late)
     assert moved > 0.3 * min(arm_mask(early).sum(), arm_mask(late).sum()), moved
-    # the trail grows: more purple-ish foreground late than early
-    assert foreground_mask(late).sum() > foreground_mask(early).sum()
+    # the trail grows: more of its purple late than early (all the foreground need not:
+    # 10,546 pixels at 0.5 s, 10,074 at 1.5 s; the trail's 42, 83, 150, 249 at 0.5-4.5 s)
+    assert trail_mask(late).sum() > trail_mask(early).sum()
 
 
 @browser
