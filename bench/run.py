@@ -31,8 +31,8 @@ Prints, in one run:
    workers, the figures and report included) and of its run phase (the time the command
    reports for running the runs, worker start-up included), and the serial remainder; then
    a worker's per-run overhead: a warm process's ``run_task`` of the study's first run
-   against the compiled loop's own time in it, and its phases one by one (reading the task,
-   prepare, the loop, finish, the summary, the file);
+   against the compiled loop's own time in it, and its phases one by one (prepare, the
+   loop, finish, the summary, the file);
 7. a plugin controller's loop (``--plugin-only``: that alone; issue 23's goal: at most
    15 us a step beyond the plugin's own code): a trivial plugin (zero torque, its own time
    clocked inside it) on the compiled plant loop and on the Python one, against the built-in
@@ -612,16 +612,15 @@ def _busy(out: Path, workers: int, run_phase: float) -> float:
 
 def run_overhead(tmp: Path, study: Path, repeat: int) -> None:
     """Print a warm worker's per-run overhead: what :func:`run_task` spends on the study's
-    first run (fttpnn) besides the compiled loop — reading the task, prepare, finishing the
+    first run (fttpnn) besides the compiled loop — prepare, finishing the
     logs, the summary, summary.json — as a share of the loop's own time (the fastest of
     ``repeat`` after one run that warms the worker's kept checks)."""
-    from fttpnn_pin.scenario.core import scenario_to_dict
     from fttpnn_pin.study.executors import Task, run_task
     from fttpnn_pin.study.expand import expand
     from fttpnn_pin.study.study_file import load_study
 
     first = expand(load_study(study))[0]
-    task = Task(first.id, first.controller, scenario_to_dict(first.scenario),
+    task = Task(first.id, first.controller, first.scenario,
                 str(tmp / "overhead" / first.id))  # fmt: skip
     run_task(task)  # the worker's first run of this scenario: its checks, kept
     best = min((run_task(task) for _ in range(repeat)), key=lambda r: r["wall_time"])
@@ -640,10 +639,9 @@ def run_overhead(tmp: Path, study: Path, repeat: int) -> None:
 
 def _phases(task: Task, repeat: int) -> dict[str, float]:
     """The phases of a warm worker's run of ``task`` [s], each the fastest of ``repeat``:
-    reading the task (``scenario_from_dict``), prepare, the engine's loop, finish (the Run
-    and its meta), the summary, and writing ``summary.json``."""
+    prepare, the engine's loop, finish (the Run and its meta), the summary, and writing
+    ``summary.json``."""
     from fttpnn_pin.files import atomic_write_text, json_text
-    from fttpnn_pin.scenario.core import scenario_from_dict
     from fttpnn_pin.sim import finish, run_loop, summarize
 
     best: dict[str, float] = {}
@@ -651,9 +649,7 @@ def _phases(task: Task, repeat: int) -> dict[str, float]:
     folder.mkdir(parents=True, exist_ok=True)
     for _ in range(max(1, repeat)):
         marks = [time.perf_counter()]
-        scenario = scenario_from_dict(task.scenario)
-        marks.append(time.perf_counter())
-        run = prepare(scenario, task.controller)
+        run = prepare(task.scenario, task.controller)
         marks.append(time.perf_counter())
         looped = run_loop(run)
         marks.append(time.perf_counter())
@@ -663,7 +659,7 @@ def _phases(task: Task, repeat: int) -> dict[str, float]:
         marks.append(time.perf_counter())
         atomic_write_text(folder / "summary.json", json_text(summary))
         marks.append(time.perf_counter())
-        names = ("reading the task", "prepare", "loop", "finish", "summary", "file")
+        names = ("prepare", "loop", "finish", "summary", "file")
         for name, start, end in zip(names, marks, marks[1:], strict=False):
             best[name] = min(best.get(name, np.inf), end - start)
     return best

@@ -131,10 +131,9 @@ def test_a_worker_is_born_deaf_to_ctrl_c_and_the_command_is_not() -> None:
 
 
 def _tasks(spec, folder: Path) -> list:
-    from fttpnn_pin.scenario.core import scenario_to_dict
     from fttpnn_pin.study.executors import Task
 
-    return [Task(r.id, r.controller, scenario_to_dict(r.scenario), str(folder / r.id))
+    return [Task(r.id, r.controller, r.scenario, str(folder / r.id))
             for r in expand(spec)]  # fmt: skip
 
 
@@ -149,8 +148,8 @@ def test_chunks_hold_enough_steps_and_leave_the_workers_balanced(spec, tmp_path)
     cut = chunks(many, 2)
     assert [t for c in cut for t in c] == many  # in order, none lost or doubled
     assert max(len(c) for c in cut) == CHUNK_STEPS // 1000 and len(cut) >= 8
-    long = [dataclasses.replace(t, scenario={**t.scenario, "timing": {
-        **t.scenario["timing"], "duration": 10.0}}) for t in tasks]  # fmt: skip
+    long = [dataclasses.replace(t, scenario=dataclasses.replace(t.scenario, timing=dataclasses.
+            replace(t.scenario.timing, duration=10.0))) for t in tasks]  # fmt: skip
     assert [len(c) for c in chunks(long, 1)] == [1] * 8  # 200,000 steps: a chunk each
 
 
@@ -373,11 +372,10 @@ def test_a_run_off_the_batch_counts_its_stepping_once(tmp_path, monkeypatch) -> 
     the single path while the batch is prepared: its record's wall time holds its stepping
     once (the batch's bookkeeping added it a second time: twice the loop)."""
     from fttpnn_pin import apply_overrides, paper_scenario
-    from fttpnn_pin.scenario.core import scenario_to_dict
     from fttpnn_pin.study.executors import Task, run_tasks
 
     monkeypatch.setenv("FTTPNN_PIN_ENGINE", "python")
-    scenario = scenario_to_dict(apply_overrides(paper_scenario(), ["timing.duration=0.1"]))
+    scenario = apply_overrides(paper_scenario(), ["timing.duration=0.1"])
     run_tasks([Task("warm", "pid", scenario, str(tmp_path / "warm"))])  # the arm, kept
     (record,) = run_tasks([Task("python", "pid", scenario, str(tmp_path / "python"))])
     assert record["summary"]["failed"] is None and record["summary"]["engine"] == "python"

@@ -159,18 +159,38 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     return Scenario(**kwargs)
 
 
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+"""Each section class's field names, looked up once (``dataclasses.fields`` is slow)."""
+
+
+def _plain(obj: Any) -> Any:
+    """``obj`` as plain data: a dataclass as a dict of its fields and a dict without its None
+    values (both recursively), a tuple or list as a list; anything else as it is.
+
+    What ``dataclasses.asdict`` followed by that cleaning gives, without ``asdict``'s deep
+    copies of the leaves (floats, strings, booleans: immutable): 0.2 ms a scenario against
+    1 ms, paid for every run a study or a tune hands a worker."""
+    if isinstance(obj, (tuple, list)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items() if v is not None}
+    names = _FIELD_NAMES.get(type(obj))
+    if names is None:
+        if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+            return obj
+        names = _FIELD_NAMES[type(obj)] = tuple(f.name for f in dataclasses.fields(obj))
+    plain = {}
+    for name in names:
+        value = getattr(obj, name)
+        if value is not None:
+            plain[name] = _plain(value)
+    return plain
+
+
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """Plain, JSON- and TOML-friendly dict of a scenario (tuples become lists)."""
-
-    def plain(obj: Any) -> Any:
-        if isinstance(obj, tuple):
-            return [plain(v) for v in obj]
-        if isinstance(obj, dict):
-            return {k: plain(v) for k, v in obj.items() if v is not None}
-        return obj
-
-    data: dict[str, Any] = plain(dataclasses.asdict(scenario))
-    del data["controllers"]
+    data: dict[str, Any] = _plain(scenario)
+    data.pop("controllers", None)
     if scenario.controllers.tables:  # absent when empty: hashes and meta as before plugins
         data["controllers"] = scenario.controllers.as_dict()
     if scenario.actuator.cleared:

@@ -57,7 +57,7 @@ from ..files import (
     writing_in_place,
 )
 from ..limits import is_resource_error
-from ..scenario.core import Scenario, scenario_from_dict, scenario_to_dict
+from ..scenario.core import Scenario, scenario_from_dict
 from ..sim.metric_defs import label
 from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
@@ -500,7 +500,7 @@ def run_runs(
         progress(label(run), record["summary"], wall)
 
     tasks = [
-        Task(r.id, r.controller, scenario_to_dict(r.scenario), str(runs_dir / r.id), keep(r),
+        Task(r.id, r.controller, r.scenario, str(runs_dir / r.id), keep(r),
              reduce, attach={"scenario_hash": r.scenario_hash, **attach(r)})
         for r in todo
     ]  # fmt: skip

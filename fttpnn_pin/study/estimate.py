@@ -212,13 +212,11 @@ def calibrate(run: StudyRun, steps: int, folder: Path, processes: int = 1) -> Ca
         the warm runs' mean step cost and overhead; None when the run does not run through
         (refused, diverged, or a plugin's error: the study says why).
     """
-    from ..scenario.core import scenario_to_dict
     from .executors import Task, run_task, start_method
 
     try:
         scenario = _short(run, steps)
-        task = Task("calibration", run.controller, scenario_to_dict(scenario),
-                    str(folder / run.id))  # fmt: skip
+        task = Task("calibration", run.controller, scenario, str(folder / run.id))
         cold = run_task(task)
         if cold["loop_time"] is None:
             return None

@@ -72,10 +72,8 @@ def execute(
     Raises:
         RunFailedError: a run the package refused (not a divergence), naming it.
     """
-    from ..scenario.core import scenario_to_dict
-
     tasks = [
-        Task(s.name, s.controller, scenario_to_dict(scenarios[s.name]),
+        Task(s.name, s.controller, scenarios[s.name],
              str(runs_dir.resolve() / s.name), keep=s.keep, reduce=True,
              attach={"run": _plain(s)})
         for s in specs

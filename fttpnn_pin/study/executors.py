@@ -1,6 +1,6 @@
 """Where a study's runs execute: this process, a local process pool, or Dask distributed.
 
-Each run is a :class:`Task` (plain data: it crosses process and machine boundaries); a
+Each run is a :class:`Task` (picklable: it crosses process and machine boundaries); a
 batch of them (:func:`chunks`: runs of any arms and controllers) is what an executor hands a
 worker, and :func:`run_tasks` turns it into each run's ``<folder>/summary.json`` — written
 atomically, so a file that exists is a finished result — and a small record for the table,
@@ -61,11 +61,14 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from multiprocessing.connection import wait as wait_for
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError, FttpnnError, SimulationDiverged
 from ..files import atomic_write_text, json_text
 from ..limits import claim_blas_buffer, is_resource_error
+
+if TYPE_CHECKING:  # the scenario layer (pinocchio, the controllers) only when runs are made
+    from ..scenario.core import Scenario
 
 __all__ = [
     "ATTEMPTS",
@@ -112,12 +115,15 @@ OnDone = Callable[[Record], None]
 
 @dataclass(frozen=True)
 class Task:
-    """One run, as plain data.
+    """One run, as a worker is sent it.
 
     Attributes:
         id: the run's id (:func:`fttpnn_pin.study.expand.run_id`).
         controller: the controller's registry name.
-        scenario: the scenario as a plain dict (``scenario_to_dict``).
+        scenario: the run's validated scenario. It crosses to a worker pickled: unpickling
+            a frozen dataclass sets its fields without validating them again, so a worker
+            pays nothing for it (a plain dict read back through ``scenario_from_dict`` cost
+            0.5 ms a run, and writing it 0.2 ms in the command).
         folder: where its ``summary.json`` (and ``run.npz``) go.
         keep: also write ``run.npz``.
         reduce: add ``extra`` (:func:`fttpnn_pin.study.measure.reduce_run`) to the summary.
@@ -126,7 +132,7 @@ class Task:
 
     id: str
     controller: str
-    scenario: dict[str, Any]
+    scenario: Scenario
     folder: str
     keep: bool = False
     reduce: bool = False
@@ -174,7 +180,6 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
         prepare, stepping, summary and files, and an equal share of the batch's own cost),
         ``loop_time`` the stepping's alone (None for a run that did not finish) [s].
     """
-    from ..scenario.core import scenario_from_dict
     from ..sim.batch import batchable, simulate_batch
     from ..sim.engine import select
     from ..sim.run import run_prepared
@@ -182,15 +187,13 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
 
     module = select("auto") if tasks else None
     outcomes: list[Any] = [None] * len(tasks)  # Run, SimulationDiverged or FttpnnError
-    scenarios: list[Any] = [None] * len(tasks)
     own = [0.0] * len(tasks)  # each run's own time [s]: a single-path run's stepping too
     ready: list[tuple[int, Prepared]] = []
     for i, task in enumerate(tasks):
         _killed_here(task)
         started = time.perf_counter()
-        scenarios[i] = scenario_from_dict(task.scenario)  # the package's own dict: no refusal
         try:
-            run = prepare(scenarios[i], task.controller)
+            run = prepare(task.scenario, task.controller)
         except FttpnnError as exc:  # refused before its first step: a failed run
             outcomes[i] = exc
         else:
@@ -215,14 +218,14 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
     records = []
     for i, task in enumerate(tasks):
         started = time.perf_counter()
-        summary, loop_time = _write_run(task, scenarios[i], outcomes[i])
+        summary, loop_time = _write_run(task, outcomes[i])
         wall = own[i] + time.perf_counter() - started
         records.append({"id": task.id, "summary": summary, "wall_time": wall,
                         "loop_time": loop_time})  # fmt: skip
     return records
 
 
-def _write_run(task: Task, scenario: Any, outcome: Any) -> tuple[dict[str, Any], float | None]:
+def _write_run(task: Task, outcome: Any) -> tuple[dict[str, Any], float | None]:
     """``task``'s ``summary.json`` (and ``run.npz``) from its outcome — a Run, the
     SimulationDiverged it ended with, or the package's error refusing it — and the
     stepping's time (None for a run that did not finish) [s]."""
@@ -233,7 +236,7 @@ def _write_run(task: Task, scenario: Any, outcome: Any) -> tuple[dict[str, Any],
     summary: dict[str, Any]
     loop_time = None
     if isinstance(outcome, SimulationDiverged):
-        summary = {**scenario_divergence(scenario, task.controller, outcome), "failed": None}
+        summary = {**scenario_divergence(task.scenario, task.controller, outcome), "failed": None}
     elif isinstance(outcome, FttpnnError):
         summary = {"controller": task.controller, "diverged": None, "failed": str(outcome)}
     else:
@@ -372,12 +375,8 @@ def _plain(exc: BaseException) -> BaseException:
 
 
 def _steps(task: Task) -> float:
-    """A task's control steps, read from its scenario (1 if it does not say)."""
-    timing = task.scenario.get("timing") or {}
-    try:
-        return max(1.0, float(timing["duration"]) / float(timing["control_period"]))
-    except (KeyError, TypeError, ValueError, ZeroDivisionError):
-        return 1.0
+    """A task's control steps (its scenario's ``timing.steps``, at least 1)."""
+    return float(max(1, task.scenario.timing.steps))
 
 
 def chunks(tasks: Sequence[Task], workers: int) -> list[list[Task]]:
