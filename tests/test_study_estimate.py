@@ -62,18 +62,22 @@ def test_the_short_runs_write_nothing_and_finished_runs_are_skipped(
         if run.controller == "pid":
             (out / "runs" / run.id).mkdir(parents=True)
             (out / "runs" / run.id / "summary.json").write_text("{}")
+    # a temporary folder of this test's own: another test's scratch folder, in parallel,
+    # is not this one's leftover
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     before, scratch = _tree(out), _leftovers()
     timed = []
     real = module.calibrate
 
-    def spy(run, steps, folder, processes=1):
-        timed.append((run.controller, steps, processes))
-        return real(run, steps, folder, processes)
+    def spy(run, steps, folder, processes=1, warm=True):
+        timed.append((run.controller, steps, processes, warm))
+        return real(run, steps, folder, processes, warm)
 
     monkeypatch.setattr(module, "calibrate", spy)
+    monkeypatch.setattr(module, "QUICK_PLAN", 0.0)  # timed warm, as a long plan is
     found = estimate_wall(runs, 2, "compiled", out)
     assert found.pending == 4 and found.timed == 1 and found.scaled == 0
-    assert timed == [("fttpnn", 2000, 2)]  # TINY's runs are 200 steps: timed whole
+    assert timed == [("fttpnn", 2000, 2, True)]  # TINY's runs are 200 steps: timed whole
     assert _tree(out) == before and _leftovers() == scratch
     assert 0 < found.wall < 60
     assert "1 kind of run timed here" in found.basis and "diverge" in found.basis
@@ -90,7 +94,7 @@ def test_the_arithmetic_with_the_short_runs_fixed(tmp_path: Path, monkeypatch) -
     two workers, their pool's start too."""
     runs = _runs(tmp_path)
 
-    def fixed(run, steps, folder, processes=1):
+    def fixed(run, steps, folder, processes=1, warm=True):
         return Calibration(1e-5, 0.01, processes) if run.controller == "fttpnn" else None
 
     monkeypatch.setattr(module, "calibrate", fixed)
@@ -102,7 +106,9 @@ def test_the_arithmetic_with_the_short_runs_fixed(tmp_path: Path, monkeypatch) -
     assert two.wall == pytest.approx(8 * 0.012 / 2 + POOL_START + 1.1)
     # timed alone (this process could not fork): the cores bound the speed-up
     monkeypatch.setattr(
-        module, "calibrate", lambda run, steps, folder, processes=1: Calibration(1e-5, 0.01, 1)
+        module,
+        "calibrate",
+        lambda run, steps, folder, processes=1, warm=True: Calibration(1e-5, 0.01, 1),
     )
     monkeypatch.setattr(module.os, "cpu_count", lambda: 1)
     assert estimate_wall(runs, 2, "compiled").wall == pytest.approx(8 * 0.012 + POOL_START + 1.1)
@@ -117,14 +123,14 @@ def test_a_long_run_adds_the_summary_share_and_bounds_the_wall(tmp_path: Path, m
     monkeypatch.setattr(
         module,
         "calibrate",
-        lambda run, steps, folder, processes=1: Calibration(1e-5, 0.01, processes),
+        lambda run, steps, folder, processes=1, warm=True: Calibration(1e-5, 0.01, processes),
     )
     steps = 20_000
     each = 0.01 + steps * 1e-5 + (steps - 2000) * 1e-5 * POST_FRACTION
     assert estimate_wall(runs, 1, "compiled").wall == pytest.approx(4 * each + 1.1)
     assert estimate_wall(runs[:1], 2, "compiled").wall == pytest.approx(each + 1.1)  # 1 worker
     # what a worker pays before its first run (the cold short run's extra) is paid once
-    monkeypatch.setattr(module, "calibrate", lambda run, steps, folder, processes=1:
+    monkeypatch.setattr(module, "calibrate", lambda run, steps, folder, processes=1, warm=True:
                         Calibration(1e-5, 0.01, processes, 0.25))  # fmt: skip
     assert estimate_wall(runs, 2, "compiled").wall == pytest.approx(
         4 * each / 2 + POOL_START + 0.25 + 1.1
@@ -140,7 +146,9 @@ def test_kinds_that_are_not_timed_come_from_the_table(tmp_path: Path, monkeypatc
     mine = [copy.copy(run) for run in runs]
     for run in mine:
         run.controller = "mypd"  # a plugin's runs
-    monkeypatch.setattr(module, "calibrate", lambda run, steps, folder, processes=1: None)
+    monkeypatch.setattr(
+        module, "calibrate", lambda run, steps, folder, processes=1, warm=True: None
+    )
     monkeypatch.setattr(module.os, "cpu_count", lambda: 2)
     plain = estimate_wall(runs, 1, "compiled")
     assert plain.wall == pytest.approx(8 * (RUN_COST + 200 * STEP_COST["compiled"]) + 1.1)
@@ -149,6 +157,30 @@ def test_kinds_that_are_not_timed_come_from_the_table(tmp_path: Path, monkeypatc
     assert plugin.wall == pytest.approx(8 * (RUN_COST + 200 * step) / 2 + POOL_START + 1.1)
     assert (plugin.timed, plugin.scaled) == (0, 1)
     assert plugin.basis.startswith("from typical step costs")
+
+
+def test_a_quick_plan_is_timed_once_alone(tmp_path: Path, monkeypatch) -> None:
+    """A plan the table puts under QUICK_PLAN: each kind timed by one cold short run in this
+    process (no warm copies), its step cost that run's, a run's overhead the table's; the
+    line says so. Above QUICK_PLAN the same plan is timed warm on the workers' processes."""
+    runs = _runs(tmp_path)
+    asked = []
+    real = module.calibrate
+
+    def spy(run, steps, folder, processes=1, warm=True):
+        asked.append(warm)
+        return real(run, steps, folder, processes, warm)
+
+    monkeypatch.setattr(module, "calibrate", spy)
+    quick = estimate_wall(runs, 2, "compiled")
+    assert asked == [False, False] and (quick.timed, quick.warm) == (2, False)
+    assert "2 kinds of run timed here once, alone, in" in quick.basis
+    cal = real(runs[0], 2000, tmp_path / "scratch", 2, warm=False)
+    assert cal is not None and (cal.run, cal.together) == (RUN_COST, 1)
+    assert 0 < cal.step < 1e-3  # one control step of the 2-joint arm: microseconds
+    asked.clear()
+    monkeypatch.setattr(module, "QUICK_PLAN", 0.0)
+    assert estimate_wall(runs, 2, "compiled").warm and asked == [True, True]
 
 
 def test_kinds_are_controller_mode_substeps_and_arm_keys(tmp_path: Path) -> None:
@@ -172,7 +204,8 @@ def test_the_announcement_counts_what_is_left_to_run(tmp_path: Path) -> None:
         (out / "runs" / run.id / "summary.json").write_text("{}")
     line = announce(runs, 2, "tiny", yes=True, out=out)
     assert re.search(r"^study tiny: 8 runs, 1,600 control steps, roughly \d+ s for the 5 to "
-                     r"run on 2 workers \(\w+ engine, 2 kinds of run timed here in [\d.]+ s; "
+                     r"run on 2 workers \(\w+ engine, 2 kinds of run timed here once, alone, "
+                     r"in [\d.]+ s; "
                      r"less where runs diverge\)$", line), line  # fmt: skip
 
 

@@ -19,6 +19,11 @@ sum is shared between the workers, never below the longest run; the pool's start
 one's) and the report (:data:`FINISH_COST`) are added. Where this process cannot fork
 (threads, macOS), the short run is timed alone and ``min(workers, cores)`` share the sum.
 
+A plan the table puts under :data:`QUICK_PLAN` (:data:`STEP_COST` and :data:`RUN_COST`
+unscaled) is timed by each group's first short run alone, not by warm copies: the warm
+copies cost 0.13-0.15 s a group, a share of such a plan worth more than the precision they
+add to it (they are what makes a long plan's estimate hold to 3x).
+
 Nothing of this is written: the short runs go to a temporary folder, and the estimate is
 only printed (:func:`fttpnn_pin.study.campaign.announce`). A group whose short runs do not
 run through (they diverge or are refused), or beyond :data:`MOST_GROUPS` groups or
@@ -52,6 +57,7 @@ __all__ = [
     "PLUGIN_STEP_COST",
     "POOL_START",
     "POST_FRACTION",
+    "QUICK_PLAN",
     "RUN_COST",
     "STEP_COST",
     "TIMED_REPEATS",
@@ -90,12 +96,15 @@ a warm worker, 5-30 ms measured (2026-12-18)."""
 POST_FRACTION = 0.1
 """The summary's and the reference's cost per step, as a fraction of the loop's: 0.09 on a
 10 s paper run, 0.1-0.2 on a 2 s SO-101 run (2026-12-18)."""
-POOL_START = 1.5
-"""What starting a local pool adds [s]: its workers are spawned — the command imports the
-figures' libraries in a thread meanwhile, and a command with threads does not fork
-(:func:`fttpnn_pin.study.executors.start_method`) — and each imports the package and the
-engine first, 1.3-2.0 s measured in parallel on this project's loaded machine
-(2026-12-23)."""
+POOL_START = 0.1
+"""What starting a local pool adds [s]: its workers are forked from the command, the package
+and the engine imported already (the figures' import thread starts after them,
+:class:`fttpnn_pin.study.campaign.Prefetch`): 0.02 s measured for two (2026-12-24; 1.3-2.0 s
+when they were spawned and each imported the package)."""
+QUICK_PLAN = 60.0
+"""A plan the table puts under this [s] is timed by one cold short run a group, alone (the
+module docstring): no machine here is slow enough for such a plan to near
+:data:`~fttpnn_pin.study.campaign.LARGE_WALL`, and the warm copies would be 1-2 % of it."""
 FINISH_COST = (0.5, 0.3)
 """(fixed, per figure) [s]: ``results.csv``, the figures (one per swept key, and the
 distributions) and ``study.md`` after the runs: 1.5 s for the gains study's four figures,
@@ -131,6 +140,8 @@ class WallEstimate:
         timed: groups timed on a short run here.
         scaled: groups scaled from the table instead.
         took: seconds the short runs took.
+        warm: whether they were timed warm on the workers' number of processes (False: a
+            quick plan's, once each, alone: :data:`QUICK_PLAN`).
     """
 
     wall: float
@@ -138,6 +149,7 @@ class WallEstimate:
     timed: int
     scaled: int
     took: float
+    warm: bool = True
 
     @property
     def basis(self) -> str:
@@ -146,7 +158,7 @@ class WallEstimate:
             return "nothing to run"
         if self.timed:
             what = (f"{self.timed} kind{'s' if self.timed > 1 else ''} of run timed here "
-                    f"in {self.took:.1f} s")  # fmt: skip
+                    f"{'' if self.warm else 'once, alone, '}in {self.took:.1f} s")  # fmt: skip
         else:
             what = "from typical step costs"
         if self.scaled and self.timed:
@@ -202,11 +214,15 @@ def _short(run: StudyRun, steps: int) -> Any:
     )
 
 
-def calibrate(run: StudyRun, steps: int, folder: Path, processes: int = 1) -> Calibration | None:
+def calibrate(
+    run: StudyRun, steps: int, folder: Path, processes: int = 1, warm: bool = True
+) -> Calibration | None:
     """Time ``run`` cut to ``steps`` control steps in ``folder``: once here (what a worker
     pays once: the arm, the path check, the reference), then warm on ``processes`` processes
     at once, forked from this one (the cores, and whatever else the machine runs, shared as
     the study's workers will share them; here alone where this process cannot fork).
+    Without ``warm``, the once alone: its step cost, and :data:`RUN_COST` for a run's
+    overhead (the cold run's holds what a worker pays once).
 
     Returns:
         the warm runs' mean step cost and overhead; None when the run does not run through
@@ -220,6 +236,10 @@ def calibrate(run: StudyRun, steps: int, folder: Path, processes: int = 1) -> Ca
         cold = run_task(task)
         if cold["loop_time"] is None:
             return None
+        if not warm:
+            step = cold["loop_time"] / scenario.timing.steps
+            return Calibration(step, RUN_COST, 1, max(0.0, cold["wall_time"] - cold["loop_time"]
+                                                      - RUN_COST))  # fmt: skip
         together = processes if processes > 1 and start_method() == "fork" else 1
         records = _forked(task, together) if together > 1 else _repeated(task)
     except Exception as exc:  # whatever the run raises, the study raises again, in its words
@@ -359,6 +379,28 @@ def estimate_wall(
     steps = {key: _steps(members) for key, members in kinds.items()}
     groups = sorted(kinds.items(),
                     key=lambda item: -sum(n * c for n, c in steps[item[0]].items()))  # fmt: skip
+    figures = len(runs[0].point) + len(runs[0].drawn) + 1  # one per swept key, distributions
+
+    def wall_of(found: dict[tuple[Any, ...], Calibration]) -> float:
+        ratios = [c.step / _prior(k, engine, 1.0, 0.0).step for k, c in found.items()]
+        scale = statistics.median(ratios) if ratios else 1.0
+        overhead = statistics.median([c.run for c in found.values()]) if found else RUN_COST
+        total = longest = 0.0
+        for key, _members in groups:
+            cal = found.get(key) or _prior(key, engine, scale, overhead)
+            for n, count in steps[key].items():
+                cost = _run_cost(n, cal, short)
+                total, longest = total + count * cost, max(longest, cost)
+        # costs timed on ``processes`` at once hold the sharing of the cores already (and so
+        # do those scaled from them); timed alone, or not at all, the cores bound the speed-up
+        shared = bool(found) and all(c.together == processes for c in found.values())
+        parallel = processes if shared else max(1, min(processes, os.cpu_count() or 1))
+        once = max((c.once for c in found.values()), default=0.0)  # every worker, at its start
+        start = POOL_START if processes > 1 else 0.0  # one worker: the command's own process
+        return (max(total / parallel, longest) + start + once + FINISH_COST[0]
+                + FINISH_COST[1] * figures)  # fmt: skip
+
+    warm = wall_of({}) >= QUICK_PLAN  # the table's word, unscaled
     found: dict[tuple[Any, ...], Calibration] = {}
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="fttpnn-estimate-") as scratch:
@@ -367,27 +409,10 @@ def estimate_wall(
             for run in picks:  # first, middle, last: one of them may run through
                 if time.perf_counter() - started > CALIBRATION_BUDGET:
                     break  # a refused run can take seconds (its checks): the rest is scaled
-                cal = calibrate(run, short, Path(scratch), processes)
+                cal = calibrate(run, short, Path(scratch), processes, warm)
                 if cal is not None:
                     found[key] = cal
                     break
     took = time.perf_counter() - started
-    ratios = [c.step / _prior(k, engine, 1.0, 0.0).step for k, c in found.items()]
-    scale = statistics.median(ratios) if ratios else 1.0
-    overhead = statistics.median([c.run for c in found.values()]) if found else RUN_COST
-    total = longest = 0.0
-    for key, _members in groups:
-        cal = found.get(key) or _prior(key, engine, scale, overhead)
-        for n, count in steps[key].items():
-            cost = _run_cost(n, cal, short)
-            total, longest = total + count * cost, max(longest, cost)
-    # costs timed on ``processes`` at once hold the sharing of the cores already (and so do
-    # those scaled from them); timed alone, or not at all, the cores bound the speed-up
-    shared = bool(found) and all(c.together == processes for c in found.values())
-    parallel = processes if shared else max(1, min(processes, os.cpu_count() or 1))
-    figures = len(runs[0].point) + len(runs[0].drawn) + 1  # one per swept key, distributions
-    once = max((c.once for c in found.values()), default=0.0)  # every worker, at its start
-    start = POOL_START if processes > 1 else 0.0  # one worker: the command's own process
-    wall = (max(total / parallel, longest) + start + once + FINISH_COST[0]
-            + FINISH_COST[1] * figures)  # fmt: skip
-    return WallEstimate(wall, len(todo), len(found), len(groups) - len(found), took)
+    return WallEstimate(wall_of(found), len(todo), len(found), len(groups) - len(found), took,
+                        warm)  # fmt: skip
