@@ -50,6 +50,50 @@ def test_the_study_writes_its_plan_table_report_and_figures(spec, done: Path) ->
         assert not (done / "runs" / run["id"] / "run.npz").exists()
 
 
+def test_figures_drawn_in_forked_copies_are_those_drawn_here(
+    spec, done: Path, tmp_path: Path, monkeypatch
+) -> None:
+    """The study's figures, drawn in forked copies (the first ones) while the command draws
+    the last, are the bytes the command draws alone; a copy whose figure fails is drawn
+    again in the command, which raises its error."""
+    from matplotlib.figure import Figure
+
+    from fttpnn_pin.study import campaign
+    from fttpnn_pin.study.expand import expand
+
+    runs = expand(spec)
+    summaries = {r.id: json.loads((done / "runs" / r.id / "summary.json").read_text())
+                 for r in runs}  # fmt: skip
+    forks = []
+    real_fork = os.fork
+
+    def fork() -> int:
+        pid = real_fork()
+        if pid:
+            forks.append(pid)
+        return pid
+
+    monkeypatch.setattr(campaign.os, "fork", fork)
+    monkeypatch.setattr(campaign, "start_method", lambda: "fork")  # whatever threads pytest has
+    written = campaign._figures(spec, runs, summaries, tmp_path / "forked")
+    assert len(written) >= 2 and len(forks) == len(written) - 1
+    monkeypatch.setattr(campaign, "start_method", lambda: "spawn")  # no copies
+    campaign._figures(spec, runs, summaries, tmp_path / "here")
+    assert len(forks) == len(written) - 1
+    for name, _caption in written:
+        assert (tmp_path / "forked" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+    monkeypatch.setattr(campaign, "start_method", lambda: "fork")
+
+    def broken() -> Figure:
+        raise ValueError("a figure that cannot be drawn")
+
+    with pytest.raises(ValueError, match="cannot be drawn"):
+        campaign._draw_all([(tmp_path / "bad" / "a.png", broken),
+                            (tmp_path / "bad" / "b.png", Figure)])  # fmt: skip
+    assert len(forks) == len(written)  # the broken one was tried in a copy first
+    assert not (tmp_path / "bad" / "a.png").exists()
+
+
 def test_a_rerun_runs_only_what_is_missing(spec, done: Path, tmp_path: Path) -> None:
     import shutil
 

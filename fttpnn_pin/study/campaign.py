@@ -26,6 +26,7 @@ table and the report are written atomically at the end.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib
 import json
 import os
@@ -63,7 +64,7 @@ from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSumm
 from ..sim.outcome import funnel_held, held_and_feasible, row_status, wilson_interval
 from ..values import type_hints
 from .estimate import estimate_wall
-from .executors import DaskExecutor, InProcess, LocalPool, Task
+from .executors import DaskExecutor, InProcess, LocalPool, Task, start_method
 from .expand import StudyRun, expand, scenario_hash, total_steps
 from .progress import RunProgress
 from .render import Table, to_markdown
@@ -827,17 +828,47 @@ def _figures(
 ) -> list[tuple[str, str]]:
     """Write the study's figures into ``out``: (file name, caption)."""
     from ..viz.study_figures import plot_distributions, plot_held_rate
-    from ..viz.style import save
 
-    written = []
+    jobs: list[tuple[str, str, Callable[[], Any]]] = []
     swept = [k for k, _ in spec.grid] + [k for k, _ in spec.random]
     for k, key in enumerate(swept):
-        name = f"held_{k + 1}_{key.replace('.', '_')}.png"
-        save(plot_held_rate(runs, summaries, key), out / name)
-        written.append((name, f"funnel held against {key}, per controller (95 % intervals)"))
-    save(plot_distributions(runs, summaries), out / "distributions.png")
-    written.append(("distributions.png", "distributions of the error after T and the peak torque"))
-    return written
+        jobs.append((f"held_{k + 1}_{key.replace('.', '_')}.png",
+                     f"funnel held against {key}, per controller (95 % intervals)",
+                     functools.partial(plot_held_rate, runs, summaries, key)))  # fmt: skip
+    jobs.append(("distributions.png", "distributions of the error after T and the peak torque",
+                 functools.partial(plot_distributions, runs, summaries)))  # fmt: skip
+    _draw_all([(out / name, draw) for name, _caption, draw in jobs])
+    return [(name, caption) for name, caption, _draw in jobs]
+
+
+def _draw_all(jobs: Sequence[tuple[Path, Callable[[], Any]]]) -> None:
+    """Draw and save each ``(path, draw)`` figure, the first ones in forked copies of this
+    process while it draws the last (a figure is 0.15-0.35 s of Matplotlib on one core; a
+    study's report waits for all of them). Forked only as the pool's workers are
+    (:func:`~fttpnn_pin.study.executors.start_method`: Linux, one thread) and with a core to
+    spare; a copy that fails is drawn again here, so its error is raised here as it would
+    be without copies. Each file is written whole by whoever draws it (``save``)."""
+    from ..viz.style import save
+
+    forked: list[tuple[int, Path, Callable[[], Any]]] = []
+    if len(jobs) > 1 and (os.cpu_count() or 1) > 1 and start_method() == "fork":
+        for path, draw in jobs[:-1]:
+            pid = os.fork()
+            if pid == 0:  # the copy: draw, save, leave without this process's exit handlers
+                code = 1
+                try:
+                    save(draw(), path)
+                    code = 0
+                finally:
+                    os._exit(code)
+            forked.append((pid, path, draw))
+        jobs = jobs[-1:]
+    for path, draw in jobs:
+        save(draw(), path)
+    for pid, path, draw in forked:
+        _pid, status = os.waitpid(pid, 0)
+        if not os.WIFEXITED(status) or os.WEXITSTATUS(status) != 0:
+            save(draw(), path)  # again here: its error, if it has one, is raised here
 
 
 def _report(
