@@ -144,6 +144,8 @@ def test_chunks_hold_enough_steps_and_leave_the_workers_balanced(spec, tmp_path)
     assert [len(c) for c in chunks(tasks, 2)] == [1] * 8  # 8 chunks a worker at least
     assert [len(c) for c in chunks(tasks, 1)] == [1] * 8
     assert [len(c) for c in chunks(tasks * 4, 1)] == [4] * 8  # 32 runs, 8 chunks
+    # on two workers the tail shrinks to single runs: the last worker waits about a run
+    assert [len(c) for c in chunks(tasks * 4, 2)] == [2] * 14 + [1] * 4
     many = tasks * 1000  # the steps bind: 200 runs of 1000 steps
     cut = chunks(many, 2)
     assert [t for c in cut for t in c] == many  # in order, none lost or doubled
@@ -264,7 +266,8 @@ def test_a_dask_task_carries_a_batch_and_a_failed_batch_goes_back_run_by_run(
 
     from fttpnn_pin.study import executors
 
-    monkeypatch.setattr(executors, "CHUNKS_PER_WORKER", 1)  # 8 runs on 2 workers: 2 batches
+    # 8 runs on 2 workers in 2 batches of 4 (the chunks' own sizes: their test)
+    monkeypatch.setattr(executors, "chunks", lambda tasks, workers: [tasks[:4], tasks[4:]])
     victim = expand(spec)[3].id
     monkeypatch.setenv("FTTPNN_STUDY_KILL", victim)
     out = tmp_path / "out"

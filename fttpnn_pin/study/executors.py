@@ -385,16 +385,23 @@ def chunks(tasks: Sequence[Task], workers: int) -> list[list[Task]]:
     A chunk takes runs until it holds :data:`CHUNK_STEPS` control steps, but never more than
     ``len(tasks) / (CHUNKS_PER_WORKER * workers)`` runs (rounded up), so that no worker is
     left with a long last chunk while the others wait. A study of 10 s paper runs goes one
-    run a chunk; one of 0.01 s runs, 50 a chunk or fewer.
+    run a chunk; one of 0.01 s runs, 50 a chunk or fewer. With several workers the chunks
+    also shrink towards the end (at most a ``2 * workers``-th of the runs still to cut, as
+    OpenMP's guided schedule), down to one run: the workers take chunks as they finish, so
+    the last one's wait for the others is at most about a run, not a chunk — a tune's batch
+    of 32 one-second runs went in chunks of 2 and waited 1.5 s over 25 batches.
     """
     most = max(1, math.ceil(len(tasks) / (CHUNKS_PER_WORKER * max(1, workers))))
     out: list[list[Task]] = []
     chunk: list[Task] = []
     steps = 0.0
-    for task in tasks:
+    size = most
+    for i, task in enumerate(tasks):
+        if not chunk and workers > 1:  # a chunk starts: its size from the runs still to cut
+            size = max(1, min(most, math.ceil((len(tasks) - i) / (2 * workers))))
         chunk.append(task)
         steps += _steps(task)
-        if steps >= CHUNK_STEPS or len(chunk) >= most:
+        if steps >= CHUNK_STEPS or len(chunk) >= size:
             out.append(chunk)
             chunk, steps = [], 0.0
     if chunk:
