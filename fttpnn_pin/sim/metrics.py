@@ -481,9 +481,12 @@ def chatter_hz(tau: np.ndarray, duration: float, deadband: float | np.ndarray = 
     if duration <= 0:
         return 0.0
     worst = 0
-    signs_all = np.where(np.abs(tau) <= deadband, 0.0, np.sign(tau))
-    for column in signs_all.T:
-        signs = column[column != 0]
+    limits = np.broadcast_to(np.asarray(deadband, dtype=float), tau.shape[1:])
+    # a column at a time: the (N, n) sign log at once costs 3x as much (numpy pays per row
+    # of n); the signs dropped are the zeros either way (a NaN torque keeps its NaN sign)
+    for column, limit in zip(tau.T, limits, strict=True):
+        signs = np.sign(column[~(np.abs(column) <= limit)])
+        signs = signs[signs != 0]
         worst = max(worst, int(np.count_nonzero(signs[1:] != signs[:-1])))
     return worst / duration
 
@@ -588,7 +591,12 @@ def chatter_amplitude(tau: np.ndarray, ts: float, cutoff: float) -> np.ndarray:
         return np.zeros(joints)
     period = rows - 1
     ramp = np.arange(period) / period
-    detrended = tau[:-1] - tau[0] - np.outer(ramp, tau[-1] - tau[0])
+    # tau[:-1] - tau[0] - outer(ramp, tau[-1] - tau[0]), a column at a time (the same
+    # operations on the same values: the same bits, in a third of the time)
+    detrended = np.empty((period, joints))
+    for j in range(joints):
+        np.subtract(tau[:-1, j], tau[0, j], out=detrended[:, j])
+        detrended[:, j] -= ramp * (tau[-1, j] - tau[0, j])
     power = np.abs(np.fft.rfft(detrended, axis=0)) ** 2
     freq = np.fft.rfftfreq(period, ts)
     weight = np.where(freq > cutoff, 2.0, 0.0)
