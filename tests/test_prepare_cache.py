@@ -1,4 +1,5 @@
-"""What prepare keeps between runs of one process: the arm, the reference, a passed path check.
+"""What prepare keeps between runs of one process: the arm, the reference, a passed path
+check, the arm's rank check and the initial state.
 
 Kept by the exact sections they read: a run of another seed, noise or limit shares them, a
 changed section (even 0.0 -> -0.0) or an edited URDF does not, a refused path is refused
@@ -26,6 +27,8 @@ SHORT = apply_overrides(paper_scenario(), ["timing.duration=0.05"])
 def _forget() -> None:
     setup._kept_reference.cache_clear()
     setup._passed_path.cache_clear()
+    setup._checked_rank.cache_clear()
+    setup._STARTS.clear()
     resolve._kept_arm.cache_clear()
 
 
@@ -80,6 +83,32 @@ def test_a_refused_path_is_refused_every_time() -> None:
         with pytest.raises(ConfigError, match="leaves the reachable workspace"):
             setup.prepare(far, "pid")
     assert setup._passed_path.cache_info().currsize == 0
+
+
+def test_the_initial_state_is_kept_by_its_sections_and_each_run_gets_a_copy() -> None:
+    """Solved once for runs that share the arm, ``initial`` and the trajectory (another mass
+    error: the same start); a run's q0 is its own; a changed section (-0.0 too) or guess is
+    solved again; a singular start is refused every time."""
+    _forget()
+    one = setup.prepare(SHORT, "pid")
+    two = setup.prepare(apply_overrides(SHORT, ["plant.mass_scale=1.1"]), "fttpnn")
+    assert len(setup._STARTS) == 1 and one.q0 is not two.q0
+    assert one.q0.tobytes() == two.q0.tobytes()
+    assert one.q0.tobytes() == setup.initial_state(SHORT, one.arm)[0].tobytes()
+    one.q0[0] = 99.0  # a run's own copy
+    assert setup.prepare(SHORT, "pid").q0[0] != 99.0
+    signed = dataclasses.replace(SHORT, initial=dataclasses.replace(
+        SHORT.initial, dx0=(-0.0, *SHORT.initial.dx0[1:])))  # fmt: skip
+    setup.prepare(signed, "pid")
+    other = setup.prepare(apply_overrides(SHORT, ["initial.q_guess=[-1.0, -1.5]"]), "pid")
+    assert len(setup._STARTS) == 3
+    assert other.q0.tobytes() != one.q0.tobytes()  # the other elbow
+    assert setup._checked_rank.cache_info().misses == 1  # one arm: its rank checked once
+    stretched = apply_overrides(SHORT, ["initial.x0=[2.0, 0.0]", "initial.on_path=false"])
+    for _ in range(2):
+        with pytest.raises(ConfigError, match="puts the arm at a singularity"):
+            setup.prepare(stretched, "pid")
+    assert len(setup._STARTS) == 3
 
 
 def test_an_edited_urdf_is_loaded_afresh(tmp_path) -> None:

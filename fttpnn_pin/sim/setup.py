@@ -311,7 +311,7 @@ def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = No
                 'continuous-time form: use timing.mode = "sampled", or drop it',
                 key="timing.mode",
             )
-    check_task_rank(arm)
+    _checked_rank(arm)
     check_memory(scenario, arm)
     real = realise(scenario, arm)
     funnel = Funnel(scenario.funnel)
@@ -329,7 +329,7 @@ def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = No
     ctrl = build_controller(
         info.name, getattr(scenario, info.section), funnel, arm, real.torque_limit
     )
-    q, dq = initial_state(scenario, arm, orientation)
+    q, dq = _kept_start(scenario, arm, orientation)
     _passed_path(
         arm,
         repr(trajectory),
@@ -378,6 +378,35 @@ def _own_copy(ref: Reference) -> Reference:
         k: np.array(v) for k, v in vars(ref).items() if isinstance(v, np.ndarray)
     }
     return dataclasses.replace(ref, **fields)
+
+
+@functools.lru_cache(maxsize=PATH_CHECKS)
+def _checked_rank(arm: Arm) -> None:
+    """:func:`~fttpnn_pin.model.arm.check_task_rank` once per arm object (16 Jacobians:
+    0.16 ms a run of a study otherwise); raises as it does (a refusal is not kept)."""
+    check_task_rank(arm)
+
+
+_STARTS: dict[tuple[Any, ...], tuple[np.ndarray, np.ndarray]] = {}
+"""Initial states found, by arm object and the sections they depend on (:func:`_kept_start`)."""
+
+
+def _kept_start(
+    scenario: Scenario, arm: Arm, orientation: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`initial_state`, solved once per arm object, ``initial`` and trajectory
+    sections (their exact repr) and orientation, at most :data:`PATH_CHECKS` kept: the
+    inverse kinematics and the singularity check cost 0.45 ms a run of a study whose runs
+    share them. A copy for each run; a refusal is not kept."""
+    key = (arm, repr((scenario.initial, scenario.resolved_trajectory)),
+           None if orientation is None else orientation.tobytes())  # fmt: skip
+    found = _STARTS.get(key)
+    if found is None:
+        found = initial_state(scenario, arm, orientation)
+        if len(_STARTS) >= PATH_CHECKS:
+            del _STARTS[next(iter(_STARTS))]  # the oldest
+        _STARTS[key] = found
+    return found[0].copy(), found[1].copy()
 
 
 @functools.lru_cache(maxsize=PATH_CHECKS)
