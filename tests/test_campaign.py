@@ -106,6 +106,10 @@ def test_a_rerun_runs_only_what_is_missing(spec, done: Path, tmp_path: Path) -> 
     outcome = run_study(spec, out, InProcess(), stream=stream)
     assert (outcome["ran"], outcome["skipped"]) == (2, 6)
     assert "8 runs, 6 finished earlier, 2 to run" in stream.getvalue()
+    # the summaries it returns, run now or earlier, are what the files hold
+    assert outcome["summaries"] == {
+        i: json.loads((out / "runs" / i / "summary.json").read_text()) for i in ids
+    }
     assert without_wall_time((out / "results.csv").read_text()) == without_wall_time(
         (done / "results.csv").read_text()
     )

@@ -153,11 +153,7 @@ def run_study(
             )
         finally:
             executor.close()  # in the lock: forked workers hold it too, until they leave
-    summaries = {}
-    for run in runs:
-        summary, _ = campaign.finished_summary(target / "runs" / run.id, run)
-        if summary is not None:
-            summaries[run.id] = summary
+    summaries = {r.id: outcome["summaries"][r.id] for r in runs if r.id in outcome["summaries"]}
     counts = outcome["status"]
     return StudyResult(
         name=spec.name,

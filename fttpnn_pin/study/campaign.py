@@ -51,6 +51,7 @@ from ..files import (
     atomic_write_text,
     check_output_folder,
     hidden_name,
+    json_safe,
     json_text,
     remove_stale_temporaries,
     replace_folder,
@@ -709,7 +710,9 @@ def run_study(
         runs: ``expand(spec)``, when the caller has it already (a large plan expands once).
 
     Returns:
-        ``runs``, ``ran``, ``skipped`` counts, ``wall`` [s], and ``status`` counts.
+        ``runs``, ``ran``, ``skipped`` counts, ``wall`` [s], ``status`` counts and
+        ``summaries`` (run id -> what its ``summary.json`` holds, as JSON reads it back,
+        for every run with one: those run now and those finished earlier).
     """
     stream = sys.stderr if stream is None else stream
     started = time.perf_counter()
@@ -797,7 +800,8 @@ def _write_study(
           f"({counts['ok']} ok, {counts['diverged']} diverged, {counts['failed']} failed); "
           f"{target / 'results.csv'}, {target / 'study.md'}", file=stream, flush=True)  # fmt: skip
     return {"runs": len(runs), "ran": len(todo), "skipped": len(runs) - len(todo),
-            "wall": wall, "status": counts}  # fmt: skip
+            "wall": wall, "status": counts,
+            "summaries": {k: json_safe(v) for k, v in summaries.items()}}  # fmt: skip
 
 
 def _clear(path: Path) -> None:
