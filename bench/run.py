@@ -796,6 +796,7 @@ def goals(tmp: Path, repeat: int) -> None:
     # floors: its runs timed alone just before it, and its runs' own engine times in their
     # workers (timed in the same minutes, both cores busy); each case keeps its best round
     best: dict[str, tuple[float, float, float, float]] = {}  # wall, alone, in-run, busy
+    engine_time(("fttpnn", "pid"), 1)  # this process's first runs load the arm: not a floor
     for round_ in range(max(1, repeat)):
         for case, (label, (args, workers, controllers)) in enumerate(cases.items()):
             engine = engine_time(controllers, 1)

@@ -725,15 +725,17 @@ def run_study(
 
 
 def _prefetch(module: str) -> None:
-    """Import ``module`` now, in a thread, or leave it: a failed import fails again, with
-    its error, where the module is used (a thread's traceback would be a second message)."""
+    """Import ``module`` now, in a thread, and draw a first figure (:func:`~fttpnn_pin.viz.
+    style.warm_up`), or leave it: a failed import fails again, with its error, where the
+    module is used (a thread's traceback would be a second message)."""
     with contextlib.suppress(Exception):
         importlib.import_module(module)
+        importlib.import_module("fttpnn_pin.viz.style").warm_up()
 
 
 class Prefetch:
-    """An import — the figures' Matplotlib, ~1 s — made in a thread while other processes run
-    the runs: serial time turned into time shared with them.
+    """An import — the figures' Matplotlib, ~1 s — and a first figure drawn, made in a thread
+    while other processes run the runs: serial time turned into time shared with them.
 
     :meth:`start` goes in ``run_runs(started_workers=...)``: a thread alive when the workers
     start makes them spawned, not forked (each importing the package anew, 1-2.5 s, on the

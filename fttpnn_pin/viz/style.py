@@ -47,6 +47,7 @@ __all__ = [
     "symlog_axis",
     "symlog_threshold",
     "thin",
+    "warm_up",
     "window",
     "zero_line",
 ]
@@ -147,6 +148,24 @@ def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
             ),
         )
     return out
+
+
+def warm_up() -> None:
+    """Draw a small figure with a title, labels, a legend and constrained layout into memory.
+
+    A process's first figure pays for loading the fonts and for the renderer's and text
+    layout's first use (0.1 s here); a command can pay that in a thread while its runs run
+    (:class:`fttpnn_pin.study.campaign.Prefetch`). Nothing global changes: the figures drawn
+    afterwards are the same bytes.
+    """
+    import io
+
+    fig = Figure(figsize=(2.0, 1.5), layout="constrained")
+    ax = fig.subplots()
+    ax.plot([0.0, 1.0], [0.0, 1.0], label="$e_1$")
+    ax.set(xlabel="t [s]", ylabel="|e| [m]", title="warm-up")
+    ax.legend()
+    fig.savefig(io.BytesIO(), format="png", dpi=50)
 
 
 def thin(t: np.ndarray, y: np.ndarray, points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
