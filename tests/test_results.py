@@ -51,6 +51,24 @@ def test_missing_arrays_rejected() -> None:
         Run({"t": np.zeros(3)}, {})
 
 
+def test_a_meta_of_the_wrong_form_is_refused_unless_the_package_wrote_it() -> None:
+    """Run checks its meta's forms (a string for the funnel's T), except a meta ``finish``
+    wrote from a validated scenario (``own_meta``); the arrays' layout is checked either way.
+    A run's own Run says so and passes the full check too."""
+    from fttpnn_pin import apply_overrides, paper_scenario, simulate
+
+    good = _run()
+    bad = {**good.meta, "scenario": {"funnel": {"T": "soon"}}}
+    with pytest.raises(RunFileError, match=r"meta\.scenario\.funnel\.T"):
+        Run(good.arrays, bad)
+    Run(good.arrays, bad, own_meta=True)  # the package's own: not checked again
+    with pytest.raises(RunFileError, match="missing arrays"):
+        Run({"t": good.t}, good.meta, own_meta=True)
+    run = simulate(apply_overrides(paper_scenario(), ["timing.duration=0.01"]), "pid")
+    assert run.own_meta
+    Run(run.arrays, run.meta)  # what finish wrote passes the check it skipped
+
+
 def test_bad_files(tmp_path) -> None:
     with pytest.raises(RunFileError, match="not found"):
         load_run(tmp_path / "nope.npz")

@@ -62,7 +62,8 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         "plant_model_error": scenario.plant.active,
         **looped.engine,
     }
-    arrays = dict(looped.log.arrays(ref, run.funnel, arm.task_error))
+    beta, _rate = ref.axes()  # once: the recorder's bounds and eps, and _derived
+    arrays = dict(looped.log.arrays(ref, run.funnel, arm.task_error, beta))
     if run.nullspace is not None:
         arrays["nullspace_drift"] = nullspace_drift(arm, arrays["q"][looped.log.k_model],
                                                     run.nullspace.posture)  # fmt: skip
@@ -75,11 +76,14 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         logged = getattr(run.controller, "logged", None)
         if logged is not None:
             arrays.update(logged())
-    derived = _derived(run, arrays, own_eps=looped.log.eps is not None)
-    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=derived)
+    derived = _derived(run, arrays, beta, own_eps=looped.log.eps is not None)
+    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=derived,
+               own_meta=True)  # fmt: skip
 
 
-def _derived(run: Prepared, arrays: dict[str, np.ndarray], own_eps: bool) -> tuple[str, ...]:
+def _derived(
+    run: Prepared, arrays: dict[str, np.ndarray], beta: np.ndarray, own_eps: bool
+) -> tuple[str, ...]:
     """The task arrays a saved run leaves out, as :mod:`~fttpnn_pin.sim.derive` rebuilds
     them: all but a controller's own eps (``own_eps``) where it is not the funnel's
     transformation of the true e (FTTP-NN's comes from the measured state: noise, delay,
@@ -87,7 +91,6 @@ def _derived(run: Prepared, arrays: dict[str, np.ndarray], own_eps: bool) -> tup
     names: tuple[str, ...] = ("x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi")
     if not own_eps:
         return (*names, "eps")
-    beta, _rate = run.reference.axes()
     if same_bits(arrays["eps"], run.funnel.transform(arrays["e"], beta)):
         names += ("eps",)
     return names

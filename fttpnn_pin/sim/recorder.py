@@ -82,18 +82,24 @@ class Recorder:
                 self.model[f"{name}_hat"][j] = value
 
     def arrays(
-        self, ref: Reference, funnel: Funnel, error: TaskError | None = None
+        self,
+        ref: Reference,
+        funnel: Funnel,
+        error: TaskError | None = None,
+        beta: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """The run's arrays: logs plus reference, error e, funnel bounds and eps.
 
         Args:
             error: the task error of (x_d, x) (the arm's :meth:`task_error
                 <fttpnn_pin.model.arm.Arm.task_error>`); None for x_d - x.
+            beta: ``ref.axes()[0]`` when the caller has it (None: made here).
 
         For controllers without their own eps, eps is the scenario funnel's transformation
         of their error (NaN outside the funnel), for comparison.
         """
-        beta, _rate = ref.axes()
+        if beta is None:
+            beta, _rate = ref.axes()
         return {
             "t": ref.t,
             **self.state,

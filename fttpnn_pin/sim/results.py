@@ -144,16 +144,21 @@ class Run:
         derived: names of arrays that are what the meta and the kept arrays rebuild
             (:mod:`fttpnn_pin.sim.derive`), so :meth:`save` leaves them out: set by
             :func:`~fttpnn_pin.sim.finish.finish` and by loading a v2 file; () keeps every array.
+        own_meta: the package wrote ``meta`` itself from a validated scenario
+            (:func:`~fttpnn_pin.sim.finish.finish`), so the forms :func:`check_meta` checks
+            are not checked again (0.5 ms a run of a study); the arrays' layout still is.
     """
 
     arrays: Mapping[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
     wall_time: float | None = field(default=None, compare=False)
     derived: tuple[str, ...] = field(default=(), compare=False)
+    own_meta: bool = field(default=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         arrays = self.arrays
-        check_layout(arrays.shapes() if isinstance(arrays, RunArrays) else arrays, self.meta)
+        check_layout(arrays.shapes() if isinstance(arrays, RunArrays) else arrays, self.meta,
+                     meta_forms=not self.own_meta)  # fmt: skip
         unknown = sorted(set(self.derived) - set(TASK_DERIVED))
         if unknown:
             raise RunFileError(f"Run.derived names {unknown}, which are not rebuilt from a run")
@@ -340,11 +345,13 @@ _TASK_ARRAYS = ("x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi", "eps")
 _MODEL_ARRAYS = {"Hx": 2, "Cx": 2, "gx": 1}  # name -> trailing dimensions of size m
 
 
-def check_layout(arrays: Mapping[str, Any], meta: Any) -> None:
+def check_layout(arrays: Mapping[str, Any], meta: Any, meta_forms: bool = True) -> None:
     """Refuse run arrays and meta that are not a run's: every shape is checked against ``t``.
 
     ``arrays`` may hold arrays or :class:`ArrayHeader` s (anything with a ``shape``): the
-    shapes are checked alike, the values (``t`` runs forwards) only of arrays.
+    shapes are checked alike, the values (``t`` runs forwards) only of arrays. Without
+    ``meta_forms``, the meta's entries are not checked one by one (:func:`check_meta`): for
+    a meta the package wrote itself.
 
     Raises:
         RunFileError: naming the first array (or meta entry) that does not fit, and its shape.
@@ -410,7 +417,8 @@ def check_layout(arrays: Mapping[str, Any], meta: Any) -> None:
     period = meta.get("control_period", 1.0)
     if not (_finite(period) and period > 0):
         raise RunFileError(f"the run's meta control_period = {period!r} is not a period [s]")
-    check_meta(meta)
+    if meta_forms:
+        check_meta(meta)
     times = {k: arrays[k] for k in ("t", "t_model") if k in arrays}
     _check_times({k: v for k, v in times.items() if not isinstance(v, ArrayHeader)})
 
