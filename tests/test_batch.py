@@ -155,6 +155,25 @@ def test_the_whole_ur5_with_its_null_space_is_its_single_runs() -> None:
             assert isinstance(got, Run) and _same_run(single, got), (case, threads)
 
 
+def test_a_run_not_to_be_saved_has_the_same_arrays_and_summary() -> None:
+    """``saved=False`` skips only finish's look at whether FTTP-NN's own eps could be left out
+    of a file: the arrays, the meta and the summary are the single run's; its derived names
+    keep eps (stored, not rebuilt: what a file of it would hold is still the run)."""
+    from fttpnn_pin.sim import summarize
+
+    cases = [MIXED[1], (MIXED[0][0], [])]  # pid, and FTTP-NN without noise: eps derivable
+    runs = simulate_batch(_prepared(cases), saved=[False, False])
+    alone = [run_prepared(p) for p in _prepared(cases)]
+    assert "eps" in alone[1].derived and "eps" not in runs[1].derived
+    for lean, full in zip(runs, alone, strict=True):
+        assert isinstance(lean, Run) and lean.meta == full.meta
+        assert all(lean.arrays[k].tobytes() == full.arrays[k].tobytes() for k in full.arrays)
+        assert summarize(lean) == summarize(full)
+    assert runs[0].derived == alone[0].derived  # pid's eps is the recorder's: derived anyway
+    with pytest.raises(ConfigError, match="saved has 1 entries for 2 runs"):
+        simulate_batch(_prepared(cases), saved=[True])
+
+
 def test_bad_threads_and_a_run_given_twice_are_refused_in_one_line() -> None:
     runs = _prepared([("pid", [])], 0.01)
     for bad in (0, -1, 1.5, True):

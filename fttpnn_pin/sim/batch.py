@@ -58,7 +58,9 @@ def batchable(run: Prepared, module: ModuleType | None) -> bool:
 
 
 def simulate_batch(
-    prepared_runs: Sequence[Prepared], threads: int | None = None
+    prepared_runs: Sequence[Prepared],
+    threads: int | None = None,
+    saved: Sequence[bool] | None = None,
 ) -> list[Run | SimulationDiverged]:
     """Step the prepared runs, many per native call, and finish each.
 
@@ -67,6 +69,10 @@ def simulate_batch(
             prepared run is one run); any mix of controllers, seeds, plants and limits.
         threads: at most this many threads step the batch (None: one per core); never more
             than the cores this process may use, nor than the runs.
+        saved: per run, whether its :class:`Run` will be saved (None: all may be). For one
+            that will not, :func:`~fttpnn_pin.sim.finish.finish` does not look whether a
+            controller's own eps could be left out of its file (0.9 ms a 1 s FTTP-NN run):
+            its ``derived`` keeps eps; its arrays and summary are the same.
 
     Returns:
         per run, in the given order, its :class:`Run` (``wall_time``: its own stepping time
@@ -74,11 +80,18 @@ def simulate_batch(
         :func:`~fttpnn_pin.sim.run.run_prepared` returns or raises for it.
 
     Raises:
-        ConfigError: ``threads`` below 1, a run given twice, or the batch's logs would not
-            fit in memory.
+        ConfigError: ``threads`` below 1, a run given twice, ``saved`` not one per run, or
+            the batch's logs would not fit in memory.
         KeyboardInterrupt: a Ctrl-C while the batch ran (it stops within a period).
     """
     runs = list(prepared_runs)
+    keep = [True] * len(runs) if saved is None else [bool(s) for s in saved]
+    if len(keep) != len(runs):
+        raise ConfigError(
+            f"simulate_batch: saved has {len(keep)} entries for {len(runs)} runs; give one "
+            "per run, or none",
+            key="saved",
+        )
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
                                 or threads < 1):  # fmt: skip
         raise ConfigError(f"threads = {threads!r}: expected a whole number >= 1", key="threads")
@@ -95,7 +108,8 @@ def simulate_batch(
         largest = max((runs[i] for i in batch), key=lambda r: r.scenario.timing.steps * r.arm.n)
         check_memory(largest.scenario, largest.arm, runs=len(batch))
         assert module is not None
-        _step(module, [runs[i] for i in batch], min(threads or cores(), cores()), batch, results)
+        _step(module, [runs[i] for i in batch], min(threads or cores(), cores()), batch,
+              results, [keep[i] for i in batch])  # fmt: skip
     for i, run in enumerate(runs):
         if results[i] is None:  # today's single path
             try:
@@ -111,6 +125,7 @@ def _step(
     threads: int,
     where: list[int],
     results: list[Run | SimulationDiverged | None],
+    saved: list[bool],
 ) -> None:
     """The compiled batch of ``runs``; each one's result into ``results[where[j]]``."""
     stepped = CompiledEngine(module).run_batch(runs, threads)
@@ -118,4 +133,4 @@ def _step(
         if isinstance(looped, SimulationDiverged):
             results[where[j]] = looped.with_hint(divergence_hint(run, looped))
         else:
-            results[where[j]] = finish(run, looped)
+            results[where[j]] = finish(run, looped, saved=saved[j])

@@ -28,8 +28,14 @@ from .setup import Prepared
 __all__ = ["finish", "nullspace_drift"]
 
 
-def finish(run: Prepared, looped: LoopResult) -> Run:
-    """The :class:`Run` of a finished loop: its arrays and the meta that reproduces it."""
+def finish(run: Prepared, looped: LoopResult, saved: bool = True) -> Run:
+    """The :class:`Run` of a finished loop: its arrays and the meta that reproduces it.
+
+    Args:
+        saved: the run may be saved. False: its ``derived`` keeps a controller's own eps
+            without comparing it with the funnel's transform (:func:`_derived`), a cost only
+            a file's size repays.
+    """
     scenario, arm, ref = run.scenario, run.arm, run.reference
     timing, payload, payload_step = scenario.timing, scenario.payload, looped.payload_step
     meta: dict[str, Any] = {
@@ -76,13 +82,17 @@ def finish(run: Prepared, looped: LoopResult) -> Run:
         logged = getattr(run.controller, "logged", None)
         if logged is not None:
             arrays.update(logged())
-    derived = _derived(run, arrays, beta, own_eps=looped.log.eps is not None)
+    derived = _derived(run, arrays, beta, own_eps=looped.log.eps is not None, saved=saved)
     return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=derived,
                own_meta=True)  # fmt: skip
 
 
 def _derived(
-    run: Prepared, arrays: dict[str, np.ndarray], beta: np.ndarray, own_eps: bool
+    run: Prepared,
+    arrays: dict[str, np.ndarray],
+    beta: np.ndarray,
+    own_eps: bool,
+    saved: bool = True,
 ) -> tuple[str, ...]:
     """The task arrays a saved run leaves out, as :mod:`~fttpnn_pin.sim.derive` rebuilds
     them: all but a controller's own eps (``own_eps``) where it is not the funnel's
@@ -91,7 +101,7 @@ def _derived(
     names: tuple[str, ...] = ("x", "dx", "xd", "dxd", "e", "bound_lo", "bound_hi")
     if not own_eps:
         return (*names, "eps")
-    if same_bits(arrays["eps"], run.funnel.transform(arrays["e"], beta)):
+    if saved and same_bits(arrays["eps"], run.funnel.transform(arrays["e"], beta)):
         names += ("eps",)
     return names
 

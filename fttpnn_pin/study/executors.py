@@ -206,7 +206,9 @@ def run_tasks(tasks: Sequence[Task], threads: int = 1) -> list[Record]:
                     outcomes[i] = exc
         own[i] = time.perf_counter() - started
     batch_started = time.perf_counter()
-    stepped = simulate_batch([run for _i, run in ready], threads) if ready else []
+    # only a kept run's file is written: the others skip finish's look at a derivable eps
+    saved = [tasks[i].keep for i, _run in ready]
+    stepped = simulate_batch([run for _i, run in ready], threads, saved) if ready else []
     # the batch's own cost beyond its runs' stepping (finishing them), shared equally
     shared = time.perf_counter() - batch_started
     for (i, _run), outcome in zip(ready, stepped, strict=True):
