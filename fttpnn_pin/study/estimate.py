@@ -103,8 +103,9 @@ and the engine imported already (the figures' import thread starts after them,
 when they were spawned and each imported the package)."""
 QUICK_PLAN = 60.0
 """A plan the table puts under this [s] is timed by one cold short run a group, alone (the
-module docstring): no machine here is slow enough for such a plan to near
-:data:`~fttpnn_pin.study.campaign.LARGE_WALL`, and the warm copies would be 1-2 % of it."""
+module docstring): still this machine's step cost, now, for its arm and controller, without
+the warm copies that share the cores as the workers will (0.13-0.15 s a group, 1-2 % of such
+a plan: more than the precision they add to it)."""
 FINISH_COST = (0.5, 0.3)
 """(fixed, per figure) [s]: ``results.csv``, the figures (one per swept key, and the
 distributions) and ``study.md`` after the runs: 1.5 s for the gains study's four figures,
