@@ -16,7 +16,7 @@ from typing import Any, TypeGuard
 
 import numpy as np
 
-from ..sim.metrics import across
+from ..sim.metrics import across, rms_per_joint
 from ..sim.results import Run
 
 __all__ = [
@@ -70,6 +70,15 @@ def _estimate_growth(run: Run) -> float | None:
     return float(np.nanmax(hat) / np.nanmax(true))
 
 
+def _tail(mask: np.ndarray) -> slice | np.ndarray:
+    """``mask`` as the slice of its rows when they are the tail of the run (the same rows, a
+    view instead of a copy), else ``mask`` itself."""
+    start = int(np.argmax(mask)) if mask.size else 0
+    if mask.size and mask[start] and mask[start:].all():
+        return slice(start, None)
+    return mask
+
+
 def reduce_run(run: Run) -> dict[str, Any]:
     """Numbers from a run's arrays that the claims need beyond :func:`metrics.summarize`.
 
@@ -82,6 +91,9 @@ def reduce_run(run: Run) -> dict[str, Any]:
     t, tau = run.t, np.abs(run.tau)
     T = float(run.meta["scenario"]["funnel"]["T"])
     after = t >= T
+    # the rows after T as a slice when they are the run's tail (t runs forwards: Run checks
+    # it): a boolean row mask copies an (N, n) log row by row (0.3 ms a 1 s run)
+    rows = _tail(after)
     # across: numpy's any and max along the rows of an (N, m) log pay per row (0.4 ms each)
     outside = across(np.logical_or, (run.e <= run.bound_lo) | (run.e >= run.bound_hi))
     first = int(np.argmax(outside)) if outside.any() else None
@@ -99,20 +111,23 @@ def reduce_run(run: Run) -> dict[str, Any]:
     out["bound_at_first_violation"] = None if first is None else float(run.bound_hi[first].max())
     if not after.any():
         return out
-    steady = np.sqrt(np.mean(run.tau[after] ** 2, axis=0))
-    before, threshold = tau[~after], TORQUE_FACTOR * steady
-    # a column at a time: an (N, n) log against an (n,) row pays per row (0.5 ms a 1 s run)
-    above = np.zeros(before.shape[0], dtype=bool)
+    # sqrt(mean(tau**2, axis=0)) over the rows after T, to the bit (rms_per_joint)
+    steady = rms_per_joint(np.ascontiguousarray(run.tau[rows]))
+    threshold = TORQUE_FACTOR * steady
+    # a column at a time over the whole run, then the rows before T: the rows of
+    # tau[~after] above the threshold, without copying them out (an (N, n) row mask pays per
+    # row, an (N,) one does not); an (N, n) log against an (n,) row pays per row too
+    above = np.zeros(tau.shape[0], dtype=bool)
     for j, limit in enumerate(threshold):
-        above |= before[:, j] > limit
-    high = np.flatnonzero(above)
+        above |= tau[:, j] > limit
+    high = np.flatnonzero(above[~after])
     # Last sample above the threshold before T; the next one starts the steady stretch.
     out["torque_fall_time"] = float(t[0]) if high.size == 0 else float(t[high[-1] + 1])
-    out["torque_crest_after_T"] = float(np.max(tau[after].max(axis=0) / steady))
-    dv = run.dxd[after] - run.dx[after]
+    out["torque_crest_after_T"] = float(np.max(tau[rows].max(axis=0) / steady))
+    dv = run.dxd[rows] - run.dx[rows]
     out["velocity_rms_error_after_T"] = float(np.sqrt(np.mean(np.sum(dv**2, axis=1))))
     out["velocity_max_error_after_T"] = float(np.abs(dv).max())
-    out["fraction_outside_after_T"] = float(outside[after].mean())
+    out["fraction_outside_after_T"] = float(outside[rows].mean())
     return out
 
 
