@@ -4,12 +4,14 @@ compares reprs (a float's repr is its bits) on synthetic and simulated runs."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 import pytest
 
 from fttpnn_pin import apply_overrides, paper_scenario, simulate
+from fttpnn_pin.sim import metrics
 from fttpnn_pin.sim.results import Run
 from fttpnn_pin.study.measure import TORQUE_FACTOR, _estimate_growth, reduce_run
 
@@ -75,3 +77,165 @@ def test_reduce_run_equals_its_plain_form_on_simulated_runs(controller: str) -> 
     out = reduce_run(run)
     assert out["velocity_rms_error_after_T"] is not None  # the run reaches past T
     assert repr(out) == repr(_plain_reduce_run(run))
+
+
+# --- the summary's limit and feasibility pieces -------------------------------------------
+
+
+def _plain_limit_metrics(run: Run) -> dict[str, Any]:
+    """limit_metrics in plain numpy: the (N, n) log against the (n,) limits."""
+    n = run.dq.shape[1]
+    tau = run.tau
+    cmd = run.arrays.get("tau_cmd", tau)
+    meta = run.meta
+    velocity, effort = metrics._limit(meta, "velocity", n), metrics._limit(meta, "effort", n)
+    lower, upper = metrics._limit(meta, "lower", n), metrics._limit(meta, "upper", n)
+    finite_v, finite_e = np.isfinite(velocity), np.isfinite(effort)
+    bounded = np.isfinite(lower) | np.isfinite(upper)
+    speed = np.abs(run.dq[:, finite_v])
+    velocity = velocity[finite_v]
+    q = run.joint_angles[:, bounded]
+    excess = np.maximum(q - upper[bounded], lower[bounded] - q)
+    actuator = (meta.get("scenario") or {}).get("actuator") or {}
+    return {
+        "peak_torque_cmd": float(np.abs(cmd).max()),
+        "saturated_fraction": 0.0
+        if cmd is tau
+        else float(np.mean(np.any(cmd != tau, axis=1))),
+        "actuator_limits": [k for k in metrics.ACTUATOR_LIMITS if actuator.get(k) is not None],
+        "velocity_limit_violations": int(np.sum(np.any(speed > velocity, axis=1))),
+        "worst_velocity_ratio": float((speed / velocity).max()) if finite_v.any() else None,
+        "position_limit_violations": int(np.sum(np.any(excess > 0, axis=1))),
+        "worst_position_excess": float(max(excess.max(), 0.0)) if bounded.any() else 0.0,
+        "worst_torque_ratio": float((np.abs(cmd[:, finite_e]) / effort[finite_e]).max())
+        if finite_e.any()
+        else None,
+    }
+
+
+def _plain_worst_applied(run: Run) -> float | None:
+    effort = metrics._limit(run.meta, "effort", run.dq.shape[1])
+    finite = np.isfinite(effort)
+    if not finite.any():
+        return None
+    return float((np.abs(run.tau[:, finite]) / effort[finite]).max())
+
+
+def _plain_command_excess(
+    tau_cmd: np.ndarray, limit: np.ndarray, ts: float, ratio_max: float
+) -> tuple[float | None, float, bool]:
+    finite_rows = np.all(np.isfinite(tau_cmd), axis=1)
+    nonfinite = not bool(finite_rows.all())
+    bounded = np.isfinite(limit)
+    over = ~finite_rows
+    ratio: float | None = None
+    if bounded.any():
+        relative = np.abs(tau_cmd[:, bounded]) / limit[bounded]
+        over = over | np.any(relative > ratio_max, axis=1)
+        ratio = math.inf if nonfinite else float(relative.max())
+    elif nonfinite:
+        ratio = math.inf
+    return ratio, float(np.count_nonzero(over) * ts), nonfinite
+
+
+def _plain_chatter_amplitude(tau: np.ndarray, ts: float, cutoff: float) -> np.ndarray:
+    rows, joints = tau.shape
+    if rows < 3 or not cutoff < 0.5 / ts:
+        return np.zeros(joints)
+    period = rows - 1
+    ramp = np.arange(period) / period
+    detrended = tau[:-1] - tau[0] - np.outer(ramp, tau[-1] - tau[0])
+    power = np.abs(np.fft.rfft(detrended, axis=0)) ** 2
+    freq = np.fft.rfftfreq(period, ts)
+    weight = np.where(freq > cutoff, 2.0, 0.0)
+    if period % 2 == 0:
+        weight[-1] *= 0.5
+    return np.sqrt(weight @ power) / period
+
+
+def _limited_run(rows: int, joints: int, seed: int, actuator: bool) -> Run:
+    """A run of random q, dq, tau (and a command the chain changed at some instants) with
+    URDF limits that some samples pass, one joint without each limit, one of effort 0."""
+    rng = np.random.default_rng(seed)
+    arrays = {
+        name: rng.normal(size=(rows, joints)) * rng.choice([1e-3, 1.0, 30.0], joints)
+        for name in ("q", "dq", "tau", "x", "dx", "xd", "dxd", "e", "eps")
+    }
+    arrays["q"][rows // 3] = 0.0
+    if actuator:
+        cmd = arrays["tau"].copy()
+        changed = rng.random(rows) < 0.2
+        cmd[changed] *= 1.5
+        arrays["tau_cmd"] = cmd
+    arrays.update(t=np.arange(rows) * 1e-3, bound_lo=-np.ones((rows, joints)),
+                  bound_hi=np.ones((rows, joints)))  # fmt: skip
+    limit = [float(v) for v in rng.uniform(0.5, 40.0, joints)]
+    none: list[float | None] = [None]
+    limits = {
+        "lower": [-v for v in limit[:-1]] + none,
+        "upper": none + limit[1:],
+        "velocity": none * (joints > 1) + limit[joints > 1 :],
+        "effort": [0.0, *limit[1:]],
+    }
+    meta = {"controller": "x", "control_period": 1e-3, "joint_limits": limits,
+            "scenario": {"funnel": {"T": 0.5}, "actuator": {"torque_limit": 5.0}}}  # fmt: skip
+    return Run(arrays, meta)
+
+
+def _same_peaks(run: Run) -> None:
+    """The summary's peak torques, its feasibility's and the worst applied ratio from the
+    shared per-joint peaks, as numpy's max of |tau| has them."""
+    tau = run.tau
+    summary = metrics.summarize(run)
+    assert repr(summary["peak_torque"]) == repr(float(np.abs(tau).max()))
+    plain = [float(np.abs(column).max()) for column in tau.T]
+    assert repr(summary["peak_torque_per_joint"]) == repr(plain)
+    peaks = metrics._torque_peaks(tau)
+    alone = metrics._worst_applied_torque_ratio(run, peaks)
+    assert repr(alone) == repr(_plain_worst_applied(run))
+    assert repr(metrics.feasibility(run)) == repr(
+        {k: summary[k] for k in metrics.FeasibilityMetrics.__annotations__}  # type: ignore[literal-required]
+    )
+
+
+@pytest.mark.parametrize("joints", [1, 2, 3, 4, 6, 7, 9])
+@pytest.mark.parametrize("actuator", [False, True])
+@pytest.mark.filterwarnings("ignore:divide by zero")  # the effort 0: as numpy divides
+def test_limit_pieces_equal_their_plain_forms(joints: int, actuator: bool) -> None:
+    run = _limited_run(3001, joints, joints + 10 * actuator, actuator)
+    assert repr(metrics.limit_metrics(run)) == repr(_plain_limit_metrics(run))
+    assert repr(metrics._worst_applied_torque_ratio(run)) == repr(_plain_worst_applied(run))
+    _same_peaks(run)
+    cmd = run.arrays.get("tau_cmd", run.tau)
+    for limit in (np.full(joints, np.inf), np.linspace(0.1, 3.0, joints)):
+        limit[0] = np.inf
+        got = metrics.command_excess(cmd, limit, 1e-3, 2.0)
+        assert repr(got) == repr(_plain_command_excess(cmd, limit, 1e-3, 2.0))
+    for rows in (3001, 3002, 2):
+        tau = run.tau[:rows]
+        got = metrics.chatter_amplitude(tau, 1e-3, 100.0).tobytes()
+        assert got == _plain_chatter_amplitude(tau, 1e-3, 100.0).tobytes()
+
+
+@pytest.mark.parametrize("joints", [1, 2, 3, 4, 5, 8])
+def test_across_equals_numpys_row_reduction(joints: int) -> None:
+    rng = np.random.default_rng(joints)
+    flags = rng.random((1001, joints)) < 0.1
+    for ufunc in (np.logical_or, np.logical_and):
+        assert metrics.across(ufunc, flags).tobytes() == ufunc.reduce(flags, axis=1).tobytes()
+    strided = np.asfortranarray(flags)
+    assert metrics.across(np.logical_or, strided).tobytes() == np.any(flags, axis=1).tobytes()
+
+
+def test_the_limit_pieces_equal_their_plain_forms_on_simulated_runs() -> None:
+    scenario = apply_overrides(
+        paper_scenario(), ["timing.duration=0.3", "actuator.torque_limit=60"]
+    )
+    for controller in ("fttpnn", "pid"):
+        run = simulate(scenario, controller)
+        assert "tau_cmd" in run.arrays and run.meta["joint_limits"]["velocity"]
+        assert repr(metrics.limit_metrics(run)) == repr(_plain_limit_metrics(run))
+        assert repr(metrics._worst_applied_torque_ratio(run)) == repr(_plain_worst_applied(run))
+        _same_peaks(run)
+        got = metrics.chatter_amplitude(run.tau, run.control_period, 1000.0).tobytes()
+        assert got == _plain_chatter_amplitude(run.tau, run.control_period, 1000.0).tobytes()

@@ -307,6 +307,10 @@ class RunSummary(LimitMetrics, FeasibilityMetrics, RotationMetrics, NullspaceMet
     estimate_errors_after_T: EstimateErrors | None
 
 
+_WORDS: dict[int, type[np.unsignedinteger[Any]]] = {2: np.uint16, 4: np.uint32}
+"""The unsigned integer as wide as a row of that many bools (:func:`across`)."""
+
+
 def across(ufunc: np.ufunc, values: np.ndarray) -> np.ndarray:
     """``ufunc.reduce(values, axis=1)`` of an (N, m) log, one column at a time: 10x faster
     than numpy's row by row (it pays per row; 20 ms for a 10 s run's max |e_i|, 2 ms this
@@ -314,10 +318,58 @@ def across(ufunc: np.ufunc, values: np.ndarray) -> np.ndarray:
     than 8 terms left to right, as this does (8 and more: numpy's own pairwise order)."""
     if values.ndim != 2 or not 1 <= values.shape[1] < 8:
         return ufunc.reduce(values, axis=1)
+    word = _WORDS.get(values.shape[1])
+    if ufunc is np.logical_or and values.dtype == np.bool_ and values.flags.c_contiguous and word:
+        # a row's bools are its bytes: some is True where the row read as one word is not 0
+        return values.view(word).reshape(-1) != 0
     out = np.array(values[:, 0])
     for k in range(1, values.shape[1]):
         ufunc(out, values[:, k], out=out)
     return out
+
+
+def _joint_rows(values: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """Columns ``joints`` of an (N, n) log as the rows of a C-ordered (k, N) copy: an
+    operation on a row is contiguous, on a column of the log strided (2-4x the time)."""
+    return values.T[joints]
+
+
+def _ratio_max(
+    values: np.ndarray, limit: np.ndarray, columns: np.ndarray, peaks: np.ndarray | None = None
+) -> float:
+    """``(np.abs(values[:, columns]) / limit).max()`` [-], to the bit: for a limit > 0 the
+    rounded quotient is monotone in the magnitude, so the largest quotient is the largest
+    magnitude's (NaN stays NaN), without dividing every value; a joint of another limit (0,
+    negative, NaN) divides its values as written.
+
+    Args:
+        values: (N, n) a log of signed values [its unit].
+        limit: (k,) the limits of its columns ``columns`` [the same unit].
+        columns: (n,) booleans, k of them True: the joints with a limit.
+        peaks: (k,) max_k |values| of those columns, when known.
+    """
+    if peaks is None:
+        peaks = np.abs(_joint_rows(values, np.flatnonzero(columns))).max(axis=1)
+    worst = []
+    for j, (peak, bound) in enumerate(zip(peaks, limit, strict=True)):
+        if bound > 0:
+            worst.append(float(peak / bound))
+        else:
+            column = values[:, np.flatnonzero(columns)[j]]
+            worst.append(float((np.abs(column) / bound).max()))
+    return _largest(worst)
+
+
+def _largest(values: list[float]) -> float:
+    """max of some floats as numpy's max has it: NaN when one is NaN."""
+    return math.nan if any(math.isnan(v) for v in values) else max(values)
+
+
+def _share(flags: np.ndarray) -> float:
+    """``float(np.mean(flags))`` of (N,) booleans, N > 0, to the bit: the count is exact in
+    either, and one correctly rounded division of two exact numbers (numpy's mean of bools
+    casts them to floats in buffered chunks: 20 us a 1 s run)."""
+    return int(np.count_nonzero(flags)) / flags.size if flags.size else float(np.mean(flags))
 
 
 def rms_per_joint(tau: np.ndarray) -> np.ndarray:
@@ -430,24 +482,39 @@ def limit_metrics(run: Run) -> LimitMetrics:
     velocity, effort = _limit(meta, "velocity", n), _limit(meta, "effort", n)
     lower, upper = _limit(meta, "lower", n), _limit(meta, "upper", n)
     finite_v, finite_e = np.isfinite(velocity), np.isfinite(effort)
-    # only the joints with a limit: past no limit is never (the paper's arm has none)
-    bounded = np.isfinite(lower) | np.isfinite(upper)
-    speed = np.abs(run.dq[:, finite_v])
-    velocity = velocity[finite_v]
-    q = run.joint_angles[:, bounded]  # a continuous joint has no angle limit
-    excess = np.maximum(q - upper[bounded], lower[bounded] - q)
+    # only the joints with a limit: past no limit is never (the paper's arm has none).
+    # Each joint's column as a row of its own (_joint_rows): an (N, n) log against an (n,)
+    # row of limits pays per row, a strided column 2-4x a row (limit_metrics took 0.35 ms a
+    # 1 s run); the same operations on the same values, and counts and maxima are exact
+    joints_v = np.flatnonzero(finite_v)
+    speed = np.abs(_joint_rows(run.dq, joints_v))
+    limit_v = velocity[joints_v]
+    fast = np.logical_or.reduce(speed > limit_v[:, None], axis=0)
+    bounded = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
+    past, excess = np.zeros(run.dq.shape[0], dtype=bool), np.zeros(0)
+    if bounded.size:
+        # max_k max(q_k - upper, lower - q_k) is max(max q - upper, lower - min q): a
+        # rounded difference is monotone in q (and NaN stays NaN); q_k - upper > 0 exactly
+        # when q_k > upper (a difference is 0 only of equal numbers)
+        q = _joint_rows(run.joint_angles, bounded)  # a continuous joint has no angle limit
+        up, low = upper[bounded], lower[bounded]
+        past = np.logical_or.reduce((q > up[:, None]) | (q < low[:, None]), axis=0)
+        excess = np.maximum(q.max(axis=1) - up, low - q.min(axis=1))
+    peaks = np.abs(_joint_rows(cmd, np.arange(n))).max(axis=1)  # max_k |cmd_i|, per joint
     actuator = (meta.get("scenario") or {}).get("actuator") or {}
     return LimitMetrics(
-        peak_torque_cmd=float(np.abs(cmd).max()),
+        peak_torque_cmd=float(peaks.max()),
         saturated_fraction=0.0
         if cmd is tau
-        else float(np.mean(chain_changed(cmd, tau, _lag(meta)))),
+        else _share(chain_changed(cmd, tau, _lag(meta))),
         actuator_limits=[key for key in ACTUATOR_LIMITS if actuator.get(key) is not None],
-        velocity_limit_violations=int(np.sum(across(np.logical_or, speed > velocity))),
-        worst_velocity_ratio=float((speed / velocity).max()) if finite_v.any() else None,
-        position_limit_violations=int(np.sum(across(np.logical_or, excess > 0))),
-        worst_position_excess=float(max(excess.max(), 0.0)) if bounded.any() else 0.0,
-        worst_torque_ratio=float((np.abs(cmd[:, finite_e]) / effort[finite_e]).max())
+        velocity_limit_violations=int(np.count_nonzero(fast)),
+        worst_velocity_ratio=_ratio_max(run.dq, limit_v, finite_v, speed.max(axis=1))
+        if joints_v.size
+        else None,
+        position_limit_violations=int(np.count_nonzero(past)),
+        worst_position_excess=float(max(excess.max(), 0.0)) if bounded.size else 0.0,
+        worst_torque_ratio=_ratio_max(cmd, effort[finite_e], finite_e, peaks[finite_e])
         if finite_e.any()
         else None,
     )
@@ -637,13 +704,15 @@ def command_excess(
     """
     finite_rows = across(np.logical_and, np.isfinite(tau_cmd))
     nonfinite = not bool(finite_rows.all())
-    bounded = np.isfinite(limit)
+    bounded = np.flatnonzero(np.isfinite(limit))
     over = ~finite_rows
     ratio: float | None = None
-    if bounded.any():
-        relative = np.abs(tau_cmd[:, bounded]) / limit[bounded]
-        over = over | across(np.logical_or, relative > ratio_max)
-        ratio = math.inf if nonfinite else float(relative.max())
+    if bounded.size:
+        # a column at a time (an (N, n) log against an (n,) row pays per row); a max is exact
+        relative = [np.abs(tau_cmd[:, j]) / limit[j] for j in bounded]
+        for column in relative:
+            over |= column > ratio_max
+        ratio = math.inf if nonfinite else float(np.max([column.max() for column in relative]))
     elif nonfinite:
         ratio = math.inf
     return ratio, float(np.count_nonzero(over) * ts), nonfinite
@@ -673,17 +742,31 @@ def torque_rate_excess(tau: np.ndarray, ts: float, limit: np.ndarray) -> float |
     return float((step.max(axis=0) / ts / limit[bounded]).max())
 
 
-def _worst_applied_torque_ratio(run: Run) -> float | None:
-    """max applied |tau_i| / URDF effort limit_i [-], None without effort limits."""
+def _worst_applied_torque_ratio(run: Run, peaks: np.ndarray | None = None) -> float | None:
+    """max applied |tau_i| / URDF effort limit_i [-], None without effort limits (``peaks``:
+    :func:`_torque_peaks` of the run's tau, if computed already)."""
     effort = _limit(run.meta, "effort", run.dq.shape[1])
     finite = np.isfinite(effort)
     if not finite.any():
         return None
-    return float((np.abs(run.tau[:, finite]) / effort[finite]).max())
+    # a joint a row (an (N, n) log against an (n,) row pays per row); a max is exact
+    return _ratio_max(run.tau, effort[finite], finite, None if peaks is None else peaks[finite])
+
+
+def _torque_peaks(tau: np.ndarray) -> np.ndarray:
+    """max_k |tau_i[k]| per joint of an (N, n) log, N > 0 [its unit]: (n,).
+
+    The joints as the rows of one copy (numpy's max down the rows of (N, n) pays per row,
+    and a strided column reads the whole log's memory); a max is exact: the max of these is
+    the log's max |tau| (NaN stays NaN)."""
+    return np.abs(_joint_rows(tau, np.arange(tau.shape[1]))).max(axis=1)
 
 
 def feasibility(
-    run: Run, limits: LimitMetrics | None = None, rms: np.ndarray | None = None
+    run: Run,
+    limits: LimitMetrics | None = None,
+    rms: np.ndarray | None = None,
+    peaks: np.ndarray | None = None,
 ) -> FeasibilityMetrics:
     """Could a real arm have performed this run? The reasons it could not, worst values too.
 
@@ -708,6 +791,7 @@ def feasibility(
         run: a finished run.
         limits: its :func:`limit_metrics`, if already computed.
         rms: its applied torque's :func:`rms_per_joint` [N m], if already computed.
+        peaks: its applied torque's :func:`_torque_peaks` [N m], if already computed.
 
     Returns:
         ``chatter_hz`` [1/s], ``chatter_hz_max`` (the ceiling applied) [1/s],
@@ -726,7 +810,9 @@ def feasibility(
     n = tau.shape[1]
     ts = run.control_period
     duration = float(run.t[-1] - run.t[0])
-    peak = float(np.max(np.abs(tau))) if tau.size else 0.0
+    if tau.size and peaks is None:
+        peaks = _torque_peaks(tau)
+    peak = float(peaks.max()) if tau.size and peaks is not None else 0.0
     chatter = chatter_hz(tau, duration, CHATTER_DEADBAND * peak)
     ceiling = chatter_limit(scenario)
     cutoff = chatter_cutoff(scenario)
@@ -742,7 +828,7 @@ def feasibility(
     rate_limit = (_actuator(meta, "rate_limit", n) if chosen_rate is None
                   else np.full(n, float(chosen_rate)))  # fmt: skip
     rate = torque_rate_excess(tau, ts, rate_limit)
-    torque = _worst_applied_torque_ratio(run)
+    torque = _worst_applied_torque_ratio(run, peaks)
     reasons: list[Infeasibility] = []
     velocity = limits["worst_velocity_ratio"]
     if velocity is not None and velocity > 1:
@@ -881,6 +967,7 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
     first = float(t[np.argmax(outside)]) if outside.any() else None
     limits = limit_metrics(run)
     rms = rms_per_joint(tau)
+    peaks = _torque_peaks(tau)
     rotation = _rotation_metrics(e_all[:, 3:], after) if pose else {}
     drift = run.arrays.get("nullspace_drift")
     nullspace = (
@@ -903,9 +990,9 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         rms_error=float(np.sqrt(norm2.mean())),
         rms_error_after_T=float(np.sqrt(norm2[after].mean())) if after.any() else None,
         iae=float(np.sum(np.abs(e[:-1])) * ts),
-        peak_torque=float(np.abs(tau).max()),  # the applied torque (after the actuator)
-        # a column at a time: numpy's max down the rows of (N, n) pays per row (10 ms here)
-        peak_torque_per_joint=[float(np.abs(column).max()) for column in tau.T],
+        peak_torque=float(peaks.max()),  # the applied torque (after the actuator)
+        # per joint, from one copy: numpy's max down the rows of (N, n) pays per row
+        peak_torque_per_joint=peaks.tolist(),
         rms_torque_per_joint=rms.tolist(),
         funnel_violations=int(outside.sum()),
         time_outside_funnel=float(outside.sum() * ts),
@@ -915,7 +1002,7 @@ def summarize(run: Run, band: float | None = None, preset_time: float | None = N
         **rotation,
         **nullspace,
         **limits,
-        **feasibility(run, limits, rms),
+        **feasibility(run, limits, rms, peaks),
     )
 
 
