@@ -25,6 +25,7 @@ If the module cannot be imported (the package was installed where it could not b
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import sys
 from types import ModuleType
@@ -67,6 +68,10 @@ _JOINT_TYPES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
 """The engine's joint types (src/native/arm.hpp); 3 and 7 are revolute and continuous about
 an axis (JointModelRevoluteUnaligned, JointModelRevoluteUnboundedUnaligned)."""
 _said: set[str] = set()
+
+NOMINAL_SPECS = 8
+"""Arms whose own model's engine description a process keeps (:func:`_own_spec`), as many
+as it keeps loaded arms (:data:`fttpnn_pin.scenario.resolve.ARMS`)."""
 
 
 def native_module() -> tuple[ModuleType | None, str]:
@@ -115,9 +120,26 @@ def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> 
 
     Every joint's placement and the body it carries (mass, centre of mass, rotational
     inertia, armature) are read from the Pinocchio model, so the engine's ABA is Pinocchio's
-    on the same numbers.
+    on the same numbers. A new engine arm each call (it holds the Pinocchio ``Data`` its run
+    writes as it steps); the description of the arm's own model is read once per arm object
+    (:func:`_own_spec`).
     """
-    model = arm.model if model is None else model
+    spec = _own_spec(module, arm) if model is None else _arm_spec(module, arm, model)
+    return module.Arm(spec)
+
+
+@functools.lru_cache(maxsize=NOMINAL_SPECS)
+def _own_spec(module: ModuleType, arm: Arm) -> Any:
+    """:func:`_arm_spec` of the arm's own model, once per arm object (and module): an
+    :class:`~fttpnn_pin.model.arm.Arm` is frozen and nothing changes its model in place
+    (:mod:`fttpnn_pin.scenario.resolve`), and ``module.Arm`` copies the spec it is given, so
+    every run's nominal engine arm is built from the same numbers as a fresh read (0.1 ms a
+    study run). Kept only here: nothing else holds or changes it."""
+    return _arm_spec(module, arm, arm.model)
+
+
+def _arm_spec(module: ModuleType, arm: Arm, model: pin.Model) -> Any:
+    """The engine's ``ArmSpec`` of ``model`` with ``arm``'s tip, rows and task."""
     spec = module.ArmSpec()
     joints = []
     for j in range(1, model.njoints):
@@ -150,7 +172,7 @@ def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> 
     spec.gravity = np.array(model.gravity.linear)
     spec.rows = list(arm.rows)
     spec.pose = arm.pose
-    return module.Arm(spec)
+    return spec
 
 
 def _joint_axis(joint: pin.JointModel) -> np.ndarray:
