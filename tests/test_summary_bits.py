@@ -239,3 +239,33 @@ def test_the_limit_pieces_equal_their_plain_forms_on_simulated_runs() -> None:
         _same_peaks(run)
         got = metrics.chatter_amplitude(run.tau, run.control_period, 1000.0).tobytes()
         assert got == _plain_chatter_amplitude(run.tau, run.control_period, 1000.0).tobytes()
+
+
+def _plain_chatter_hz(tau: np.ndarray, duration: float, deadband: Any = 0.0) -> float:
+    if duration <= 0:
+        return 0.0
+    worst = 0
+    limits = np.broadcast_to(np.asarray(deadband, dtype=float), tau.shape[1:])
+    for column, limit in zip(tau.T, limits, strict=True):
+        signs = np.sign(column[~(np.abs(column) <= limit)])
+        signs = signs[signs != 0]
+        worst = max(worst, int(np.count_nonzero(signs[1:] != signs[:-1])))
+    return worst / duration
+
+
+@pytest.mark.parametrize("joints", [1, 2, 3, 7])
+def test_chatter_hz_equals_its_plain_form(joints: int) -> None:
+    """Zeros, -0.0, values at the deadband, NaN, per-joint and negative deadbands."""
+    rng = np.random.default_rng(joints)
+    tau = rng.normal(size=(2001, joints)) * rng.choice([1e-12, 1e-3, 1.0], (2001, joints))
+    tau[::5] = 0.0
+    tau[1::7] = -0.0
+    tau[2::11] = 1e-3
+    tau[3::13] = -1e-3
+    with_nan = tau.copy()
+    with_nan[100, 0] = np.nan
+    deadbands = (0.0, 1e-3, -1.0, np.linspace(0.0, 2e-3, joints), np.full(joints, np.nan))
+    for values in (tau, with_nan):
+        for deadband in deadbands:
+            got = metrics.chatter_hz(values, 2.0, deadband)
+            assert repr(got) == repr(_plain_chatter_hz(values, 2.0, deadband))

@@ -549,10 +549,15 @@ def chatter_hz(tau: np.ndarray, duration: float, deadband: float | np.ndarray = 
         return 0.0
     worst = 0
     limits = np.broadcast_to(np.asarray(deadband, dtype=float), tau.shape[1:])
-    # a column at a time: the (N, n) sign log at once costs 3x as much (numpy pays per row
-    # of n); the signs dropped are the zeros either way (a NaN torque keeps its NaN sign)
-    for column, limit in zip(tau.T, limits, strict=True):
-        signs = np.sign(column[~(np.abs(column) <= limit)])
+    # a joint a row of one copy: the (N, n) sign log at once costs 3x as much (numpy pays
+    # per row of n), a strided column reads the whole log; the signs dropped are the zeros
+    # either way (a NaN torque keeps its NaN sign)
+    for row, limit in zip(_joint_rows(tau, np.arange(tau.shape[1])), limits, strict=True):
+        if limit >= 0 and not np.isnan(row).any():
+            # the same signs as bytes: |tau| > limit >= 0 is tau > limit or tau < -limit
+            signs = (row > limit).view(np.int8) - (row < -limit).view(np.int8)
+        else:
+            signs = np.sign(row[~(np.abs(row) <= limit)])
         signs = signs[signs != 0]
         worst = max(worst, int(np.count_nonzero(signs[1:] != signs[:-1])))
     return worst / duration
