@@ -1,5 +1,6 @@
-"""What the compiled engine's bridge keeps between runs of one process: the description of
-an arm's own model (the nominal engine arm's), once per arm object.
+"""What the compiled engine's bridge and the plant keep between runs of one process: the
+description of an arm's own model (the nominal engine arm's) and its URDF limits, once per
+arm object.
 
 Each run still gets its own engine arm (it holds the Pinocchio Data its run writes as it
 steps, and a batch steps runs at once); runs from a warm process equal runs from a cold one
@@ -8,11 +9,13 @@ to the bit, alone or stepped together in a batch.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from fttpnn_pin import apply_overrides, paper_scenario
-from fttpnn_pin.sim import setup
+from fttpnn_pin.sim import real_arm, setup
 from fttpnn_pin.sim.batch import simulate_batch
 from fttpnn_pin.sim.engine import bridge
 from fttpnn_pin.sim.results import Run
@@ -29,12 +32,15 @@ def _bits(run: Run) -> dict[str, bytes]:
 
 def test_a_warm_process_steps_the_same_bits_as_a_cold_one() -> None:
     bridge._own_spec.cache_clear()
+    real_arm._kept_limits.cache_clear()
     cold = run_prepared(setup.prepare(SHORT, "fttpnn"))
     heavier = apply_overrides(SHORT, ["plant.mass_scale=1.2", "sensor.q_noise=1e-4"])
     run_prepared(setup.prepare(heavier, "pid"))  # another run in between, the same arm
     warm = run_prepared(setup.prepare(SHORT, "fttpnn"))
     assert bridge._own_spec.cache_info().hits >= 2
+    assert real_arm._kept_limits.cache_info().hits >= 2
     assert _bits(cold) == _bits(warm)
+    assert cold.meta == warm.meta
     # stepped together on threads, each from its own engine arms: as each alone
     pairs = [(SHORT, "fttpnn"), (heavier, "pid"), (SHORT, "pid"), (heavier, "fttpnn")]
     batch = simulate_batch([setup.prepare(s, c) for s, c in pairs], threads=2)
@@ -77,3 +83,22 @@ def test_each_call_gets_its_own_engine_arm_from_the_kept_description() -> None:
     assert spec.joints[0].mass == 2.0 * kept.joints[0].mass
     bridge.native_arm(MODULE, arm, heavier)
     assert bridge._own_spec.cache_info().misses == 1
+
+
+def test_each_run_gets_its_own_copy_of_the_kept_urdf_limits() -> None:
+    real_arm._kept_limits.cache_clear()
+    arm = setup.prepare(SHORT, "pid").arm
+    one, two = real_arm.joint_limits(arm), real_arm.joint_limits(arm)
+    fresh = real_arm._read_limits(arm)
+    for field in ("lower", "upper", "velocity", "effort"):
+        mine, other = getattr(one, field), getattr(two, field)
+        assert mine is not other and mine.flags.writeable
+        assert mine.tobytes() == other.tobytes() == getattr(fresh, field).tobytes()
+        mine[0] = 123.0  # a run's own copy
+        assert getattr(real_arm.joint_limits(arm), field)[0] != 123.0
+    with pytest.raises(ValueError, match="read-only"):
+        real_arm._kept_limits(arm).effort[0] = 1.0
+    # another arm object (here the same model, a new Arm) is read afresh
+    other_arm = dataclasses.replace(arm)
+    real_arm.joint_limits(other_arm)
+    assert real_arm._kept_limits.cache_info().misses == 2

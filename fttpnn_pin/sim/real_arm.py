@@ -10,6 +10,7 @@ study, see the same numbers). The controllers keep the nominal arm.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -35,6 +36,10 @@ __all__ = [
 # Pinocchio's defaults where a URDF gives no limit (0 or numbers no arm reaches) mean "none".
 _NO_LIMIT = 1e300
 
+_KEPT_LIMITS = 8
+"""Arms whose URDF limits a process keeps read (:func:`joint_limits`), as many as it keeps
+loaded arms (:data:`fttpnn_pin.scenario.resolve.ARMS`)."""
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class JointLimits:
@@ -55,7 +60,26 @@ class JointLimits:
 
 def joint_limits(arm: Arm) -> JointLimits:
     """The arm's URDF limits, per joint; a zero or absent limit is none (inf), and a
-    continuous joint has no angle limit."""
+    continuous joint has no angle limit. The caller's own arrays: read once per arm object
+    (:func:`_kept_limits`; 0.05 ms a study run), copied for each call."""
+    kept = _kept_limits(arm)
+    return JointLimits(kept.lower.copy(), kept.upper.copy(), kept.velocity.copy(),
+                       kept.effort.copy())  # fmt: skip
+
+
+@functools.lru_cache(maxsize=_KEPT_LIMITS)
+def _kept_limits(arm: Arm) -> JointLimits:
+    """:func:`_read_limits` once per arm object (an :class:`~fttpnn_pin.model.arm.Arm` is
+    frozen and nothing changes its model in place: :mod:`fttpnn_pin.scenario.resolve`),
+    read-only: only :func:`joint_limits`' copies leave this module."""
+    limits = _read_limits(arm)
+    for values in (limits.lower, limits.upper, limits.velocity, limits.effort):
+        values.setflags(write=False)
+    return limits
+
+
+def _read_limits(arm: Arm) -> JointLimits:
+    """The arm's URDF limits read from its Pinocchio model (:func:`joint_limits`)."""
     m = arm.model
 
     def clean(values: np.ndarray, absent: float) -> np.ndarray:

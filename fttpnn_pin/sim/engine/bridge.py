@@ -69,7 +69,7 @@ _JOINT_TYPES = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2,
 an axis (JointModelRevoluteUnaligned, JointModelRevoluteUnboundedUnaligned)."""
 _said: set[str] = set()
 
-NOMINAL_SPECS = 8
+_NOMINAL_SPECS = 8
 """Arms whose own model's engine description a process keeps (:func:`_own_spec`), as many
 as it keeps loaded arms (:data:`fttpnn_pin.scenario.resolve.ARMS`)."""
 
@@ -128,7 +128,7 @@ def native_arm(module: ModuleType, arm: Arm, model: pin.Model | None = None) -> 
     return module.Arm(spec)
 
 
-@functools.lru_cache(maxsize=NOMINAL_SPECS)
+@functools.lru_cache(maxsize=_NOMINAL_SPECS)
 def _own_spec(module: ModuleType, arm: Arm) -> Any:
     """:func:`_arm_spec` of the arm's own model, once per arm object (and module): an
     :class:`~fttpnn_pin.model.arm.Arm` is frozen and nothing changes its model in place
