@@ -99,9 +99,7 @@ def _plain_limit_metrics(run: Run) -> dict[str, Any]:
     actuator = (meta.get("scenario") or {}).get("actuator") or {}
     return {
         "peak_torque_cmd": float(np.abs(cmd).max()),
-        "saturated_fraction": 0.0
-        if cmd is tau
-        else float(np.mean(np.any(cmd != tau, axis=1))),
+        "saturated_fraction": 0.0 if cmd is tau else float(np.mean(np.any(cmd != tau, axis=1))),
         "actuator_limits": [k for k in metrics.ACTUATOR_LIMITS if actuator.get(k) is not None],
         "velocity_limit_violations": int(np.sum(np.any(speed > velocity, axis=1))),
         "worst_velocity_ratio": float((speed / velocity).max()) if finite_v.any() else None,

@@ -504,9 +504,7 @@ def limit_metrics(run: Run) -> LimitMetrics:
     actuator = (meta.get("scenario") or {}).get("actuator") or {}
     return LimitMetrics(
         peak_torque_cmd=float(peaks.max()),
-        saturated_fraction=0.0
-        if cmd is tau
-        else _share(chain_changed(cmd, tau, _lag(meta))),
+        saturated_fraction=0.0 if cmd is tau else _share(chain_changed(cmd, tau, _lag(meta))),
         actuator_limits=[key for key in ACTUATOR_LIMITS if actuator.get(key) is not None],
         velocity_limit_violations=int(np.count_nonzero(fast)),
         worst_velocity_ratio=_ratio_max(run.dq, limit_v, finite_v, speed.max(axis=1))
