@@ -115,6 +115,34 @@ def test_a_rerun_runs_only_what_is_missing(spec, done: Path, tmp_path: Path) -> 
     )
 
 
+def test_a_non_finite_number_is_tabled_alike_run_now_or_finished_earlier(
+    spec, tmp_path: Path, monkeypatch
+) -> None:
+    """A summary number that is not finite (a command ratio of inf: a non-finite command)
+    is null in its summary.json; the study's table writes it the same whether the run ran
+    in this command or was read back from its file by a resumed one."""
+    import math
+
+    from fttpnn_pin.sim import metrics
+
+    real = metrics.summarize
+
+    def summarize(run, *args, **kwargs):
+        return {**real(run, *args, **kwargs), "command_ratio": math.inf}
+
+    monkeypatch.setattr(metrics, "summarize", summarize)
+    out = tmp_path / "out"
+    run_study(spec, out, InProcess(), stream=io.StringIO())
+    fresh = without_wall_time((out / "results.csv").read_text())
+    ids = [r["id"] for r in json.loads((out / "study.json").read_text())["runs"]]
+    assert json.loads((out / "runs" / ids[0] / "summary.json").read_text())["command_ratio"] is None
+    (out / "runs" / ids[0] / "summary.json").unlink()  # one runs again, seven are read back
+    run_study(spec, out, InProcess(), stream=io.StringIO())
+    assert without_wall_time((out / "results.csv").read_text()) == fresh
+    column = fresh[0].index("command_ratio")
+    assert {row[column] for row in fresh[1:]} == {""}
+
+
 def test_keep_runs_keeps_every_run_npz(spec, tmp_path: Path) -> None:
     out = tmp_path / "out"
     run_study(spec, out, InProcess(), keep_runs=True, stream=io.StringIO())

@@ -494,7 +494,9 @@ def run_runs(
 
     def done(record: dict[str, Any]) -> None:
         run = by_id[record["id"]]
-        out.summaries[run.id] = record["summary"]
+        # as its summary.json reads back (a non-finite number is null there), so that a
+        # table of runs run now and one of runs finished earlier write it alike
+        out.summaries[run.id] = json_safe(record["summary"])
         wall = out.walls[run.id] = record["wall_time"]
         if wall is not None:
             times = {"wall_time": wall, "loop_time": record.get("loop_time")}  # the engine's
@@ -803,7 +805,7 @@ def _write_study(
           f"{target / 'results.csv'}, {target / 'study.md'}", file=stream, flush=True)  # fmt: skip
     return {"runs": len(runs), "ran": len(todo), "skipped": len(runs) - len(todo),
             "wall": wall, "status": counts,
-            "summaries": {k: json_safe(v) for k, v in summaries.items()}}  # fmt: skip
+            "summaries": summaries}  # fmt: skip
 
 
 def _clear(path: Path) -> None:
