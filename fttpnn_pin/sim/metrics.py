@@ -348,15 +348,15 @@ def _ratio_max(
         columns: (n,) booleans, k of them True: the joints with a limit.
         peaks: (k,) max_k |values| of those columns, when known.
     """
+    joints = np.flatnonzero(columns)
     if peaks is None:
-        peaks = np.abs(_joint_rows(values, np.flatnonzero(columns))).max(axis=1)
+        peaks = np.abs(_joint_rows(values, joints)).max(axis=1)
     worst = []
-    for j, (peak, bound) in enumerate(zip(peaks, limit, strict=True)):
+    for joint, peak, bound in zip(joints, peaks, limit, strict=True):
         if bound > 0:
             worst.append(float(peak / bound))
         else:
-            column = values[:, np.flatnonzero(columns)[j]]
-            worst.append(float((np.abs(column) / bound).max()))
+            worst.append(float((np.abs(values[:, joint]) / bound).max()))
     return _largest(worst)
 
 
@@ -500,7 +500,7 @@ def limit_metrics(run: Run) -> LimitMetrics:
         up, low = upper[bounded], lower[bounded]
         past = np.logical_or.reduce((q > up[:, None]) | (q < low[:, None]), axis=0)
         excess = np.maximum(q.max(axis=1) - up, low - q.min(axis=1))
-    peaks = np.abs(_joint_rows(cmd, np.arange(n))).max(axis=1)  # max_k |cmd_i|, per joint
+    peaks = _torque_peaks(cmd)  # max_k |cmd_i|, per joint
     actuator = (meta.get("scenario") or {}).get("actuator") or {}
     return LimitMetrics(
         peak_torque_cmd=float(peaks.max()),
