@@ -156,22 +156,46 @@ def test_the_whole_ur5_with_its_null_space_is_its_single_runs() -> None:
 
 
 def test_a_run_not_to_be_saved_has_the_same_arrays_and_summary() -> None:
-    """``saved=False`` skips only finish's look at whether FTTP-NN's own eps could be left out
-    of a file: the arrays, the meta and the summary are the single run's; its derived names
-    keep eps (stored, not rebuilt: what a file of it would hold is still the run)."""
+    """``saved=False`` leaves out only what a file alone holds: the true H_x, C_x, g_x log of
+    a law without estimates (every built-in one but FTTP-NN's), and finish's look at whether
+    FTTP-NN's own eps could be left out of a file. Every other array, the meta and the
+    summary are the single run's to the bit; FTTP-NN keeps its model log (its estimate
+    errors compare with it); its derived names keep eps (stored, not rebuilt)."""
     from fttpnn_pin.sim import summarize
 
-    cases = [MIXED[1], (MIXED[0][0], [])]  # pid, and FTTP-NN without noise: eps derivable
-    runs = simulate_batch(_prepared(cases), saved=[False, False])
+    # pid, robust, ctc (limit, noise, delay, mass errors), FTTP-NN without noise: eps derivable
+    cases = [MIXED[1], MIXED[2], MIXED[3], (MIXED[0][0], []), MIXED[4]]
+    runs = simulate_batch(_prepared(cases), saved=[False] * len(cases))
     alone = [run_prepared(p) for p in _prepared(cases)]
-    assert "eps" in alone[1].derived and "eps" not in runs[1].derived
-    for lean, full in zip(runs, alone, strict=True):
+    assert "eps" in alone[3].derived and "eps" not in runs[3].derived
+    truth = {"Hx_true", "Cx_true", "gx_true"}
+    for (name, _sets), lean, full in zip(cases, runs, alone, strict=True):
         assert isinstance(lean, Run) and lean.meta == full.meta
-        assert all(lean.arrays[k].tobytes() == full.arrays[k].tobytes() for k in full.arrays)
+        left_out = set(full.arrays) - set(lean.arrays)
+        assert left_out == (set() if name.startswith("fttpnn") else truth), name
+        assert all(lean.arrays[k].tobytes() == full.arrays[k].tobytes() for k in lean.arrays)
         assert summarize(lean) == summarize(full)
     assert runs[0].derived == alone[0].derived  # pid's eps is the recorder's: derived anyway
+    saved = simulate_batch(_prepared(cases[:1]), saved=[True])[0]
+    assert isinstance(saved, Run) and truth <= set(saved.arrays)  # a kept run logs it all
     with pytest.raises(ConfigError, match="saved has 1 entries for 2 runs"):
-        simulate_batch(_prepared(cases), saved=[True])
+        simulate_batch(_prepared(cases[:2]), saved=[True])
+
+
+def test_a_whole_arm_s_unsaved_run_keeps_its_summary_and_null_space_drift() -> None:
+    """The UR5 (6 joints, position task, null-space posture term) with PID: its unsaved run
+    leaves out the true model log and nothing else; the null-space drift, taken at the model
+    log's instants, is still there, and the summary is the single run's."""
+    from fttpnn_pin.sim import summarize
+
+    scenario = apply_overrides(load_scenario("ur5"), ["timing.duration=0.05"])
+    lean = simulate_batch([prepare(scenario, "pid")], saved=[False])[0]
+    full = run_prepared(prepare(scenario, "pid"))
+    assert isinstance(lean, Run)
+    assert set(full.arrays) - set(lean.arrays) == {"Hx_true", "Cx_true", "gx_true"}
+    assert "nullspace_drift" in lean.arrays and "t_model" in lean.arrays
+    assert all(lean.arrays[k].tobytes() == full.arrays[k].tobytes() for k in lean.arrays)
+    assert summarize(lean) == summarize(full)
 
 
 def test_bad_threads_and_a_run_given_twice_are_refused_in_one_line() -> None:
@@ -208,3 +232,26 @@ def test_the_batch_runs_on_threads_with_the_gil_released() -> None:
         counter.join()
     assert time.perf_counter() - started > 0.2
     assert ticks > 50
+
+
+def test_the_engine_refuses_estimates_without_the_true_model_log(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The compiled run takes the true H_x, C_x, g_x log whole or not at all, and not at all
+    only without estimates: a log that drops it beside FTTP-NN's estimates is refused in one
+    line before a step (the summary's estimate errors would have nothing to compare with)."""
+    from fttpnn_pin.sim.engine import native_stepper
+    from fttpnn_pin.sim.setup import Prepared
+
+    run = _prepared([("fttpnn", [])], 0.01)[0]
+    made = Prepared.new_log
+
+    def without_truth(self: Prepared, truth: bool = True) -> object:
+        log = made(self, truth)
+        for name in ("Hx_true", "Cx_true", "gx_true"):
+            log.model.pop(name)
+        return log
+
+    monkeypatch.setattr(Prepared, "new_log", without_truth)
+    with pytest.raises(ValueError, match="true model log is Hx_true, Cx_true and gx_true"):
+        native_stepper(run, native_module()[0])

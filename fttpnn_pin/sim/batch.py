@@ -69,10 +69,14 @@ def simulate_batch(
             prepared run is one run); any mix of controllers, seeds, plants and limits.
         threads: at most this many threads step the batch (None: one per core); never more
             than the cores this process may use, nor than the runs.
-        saved: per run, whether its :class:`Run` will be saved (None: all may be). For one
-            that will not, :func:`~fttpnn_pin.sim.finish.finish` does not look whether a
-            controller's own eps could be left out of its file (0.9 ms a 1 s FTTP-NN run):
-            its ``derived`` keeps eps; its arrays and summary are the same.
+        saved: per run, whether its :class:`Run` will be saved (None: all may be). One that
+            will not is not given what only a file holds: a law without estimates (PID,
+            robust, CTC) steps without logging Pinocchio's H_x, C_x, g_x — the summary
+            compares them with FTTP-NN's estimates alone, and they cost 10-12 % of a PID
+            run's stepping — and :func:`~fttpnn_pin.sim.finish.finish` does not look
+            whether a controller's own eps could be left out of its file (0.9 ms a 1 s
+            FTTP-NN run): its ``derived`` keeps eps. Every other array, the meta and the
+            summary are the same to the bit.
 
     Returns:
         per run, in the given order, its :class:`Run` (``wall_time``: its own stepping time
@@ -128,7 +132,7 @@ def _step(
     saved: list[bool],
 ) -> None:
     """The compiled batch of ``runs``; each one's result into ``results[where[j]]``."""
-    stepped = CompiledEngine(module).run_batch(runs, threads)
+    stepped = CompiledEngine(module).run_batch(runs, threads, saved)
     for j, (run, looped) in enumerate(zip(runs, stepped, strict=True)):
         if isinstance(looped, SimulationDiverged):
             results[where[j]] = looped.with_hint(divergence_hint(run, looped))

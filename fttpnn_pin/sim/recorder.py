@@ -28,10 +28,21 @@ class Recorder:
         estimates: also log the networks' estimates and the controller's eps.
         nq: the width of q, Pinocchio's configuration (n, plus one per continuous joint:
             its cos and sin); None for n.
+        truth: also log Pinocchio's H_x, C_x, g_x. Without estimates only a saved file's
+            plots read them (the summary compares them with estimates alone), so a run
+            whose file is not kept may leave them out (:func:`fttpnn_pin.sim.simulate_batch`);
+            with estimates they are always logged.
     """
 
     def __init__(
-        self, rows: int, n: int, m: int, model_every: int, estimates: bool, nq: int | None = None
+        self,
+        rows: int,
+        n: int,
+        m: int,
+        model_every: int,
+        estimates: bool,
+        nq: int | None = None,
+        truth: bool = True,
     ) -> None:
         self.state = {k: np.empty((rows, n)) for k in ("q", "dq", "tau", "tau_cmd")}
         if nq is not None and nq != n:
@@ -40,7 +51,7 @@ class Recorder:
         self.eps = np.empty((rows, m)) if estimates else None
         self.model_every = model_every
         self.k_model = np.arange(0, rows, model_every)
-        kinds = ("true", "hat") if estimates else ("true",)
+        kinds = ("true", "hat") if estimates else ("true",) if truth else ()
         self.model = {
             f"{name}_{kind}": np.empty((self.k_model.size, *shape))
             for kind in kinds

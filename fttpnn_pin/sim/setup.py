@@ -283,12 +283,15 @@ class Prepared:
     real: RealArm
     nullspace: NullSpaceTerm | None = None
 
-    def new_log(self) -> Recorder:
-        """The run's empty log: every control instant, the model every model_log_period."""
+    def new_log(self, truth: bool = True) -> Recorder:
+        """The run's empty log: every control instant, the model every model_log_period
+        (without ``truth``, Pinocchio's H_x, C_x, g_x only where estimates are logged beside
+        them: :class:`~fttpnn_pin.sim.recorder.Recorder`)."""
         timing = self.scenario.timing
         estimates = controller_info(self.controller_name).estimates
         arm = self.arm
-        return Recorder(timing.steps + 1, arm.n, arm.m, timing.model_every, estimates, arm.nq)
+        return Recorder(timing.steps + 1, arm.n, arm.m, timing.model_every, estimates, arm.nq,
+                        truth)  # fmt: skip
 
 
 def prepare(scenario: Scenario, controller: str = "fttpnn", arm: Arm | None = None) -> Prepared:

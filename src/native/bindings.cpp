@@ -80,8 +80,8 @@ struct GridArrays {
 };
 
 struct OutputArrays {
-  Array q, dq, tau, x, dx, hx_true, cx_true, gx_true;
-  Optional tau_cmd, eps, hx_hat, cx_hat, gx_hat;
+  Array q, dq, tau, x, dx;
+  Optional hx_true, cx_true, gx_true, tau_cmd, eps, hx_hat, cx_hat, gx_hat;
 };
 
 Outputs outputs(const OutputArrays& o, int64_t rows, int64_t model_rows, int n, int m,
@@ -250,6 +250,9 @@ NB_MODULE(native, mod) {
   if (PyArray_ImportNumPyAPI() < 0) throw nb::python_error();
   // the most joints an arm may have here (arm.hpp): a longer arm runs the Python loop
   mod.attr("MAX_DOF") = kMaxDof;
+  // a sampled run may leave out the true H_x, C_x, g_x log (None): a run whose file is not
+  // kept and that compares no estimate with it (fttpnn_pin.sim.batch)
+  mod.attr("TRUE_MODEL_OPTIONAL") = true;
 
   nb::class_<JointSpec>(mod, "JointSpec")
       .def(nb::init<>())
@@ -515,14 +518,18 @@ NB_MODULE(native, mod) {
           [](PySampledRun* self, Arm* plant, Arm* nominal, Arm* payload,
              const ControlSpec& control, const Loop& loop, Array xd, Array dxd, Array ddxd,
              Array beta, Array beta_dot, Optional beta_rot, Optional beta_rot_dot, Array q,
-             Array dq, Array tau, Array x, Array dx, Array hx_true, Array cx_true,
-             Array gx_true, Optional tau_cmd, Optional eps, Optional hx_hat, Optional cx_hat,
+             Array dq, Array tau, Array x, Array dx, Optional hx_true, Optional cx_true,
+             Optional gx_true, Optional tau_cmd, Optional eps, Optional hx_hat, Optional cx_hat,
              Optional gx_hat, Optional q_noise, Optional dq_noise, Optional disturbance,
              const VecX& q0, const VecX& dq0, nb::object law) {
             new (self) PySampledRun();
             const int n = nominal->n(), m = nominal->m();
             const int64_t rows = loop.steps + 1;
             const int64_t model_rows = (rows - 1) / loop.model_every + 1;
+            if (!hx_true != !cx_true || !hx_true != !gx_true || (!hx_true && hx_hat))
+              throw std::invalid_argument(
+                  "engine: the true model log is Hx_true, Cx_true and gx_true or none of them, "
+                  "and none only for a run without estimates");
             self->grid = GridArrays{xd, dxd, ddxd, beta, beta_dot, beta_rot, beta_rot_dot};
             self->out = OutputArrays{q, dq, tau, x, dx, hx_true, cx_true, gx_true, tau_cmd, eps,
                                      hx_hat, cx_hat, gx_hat};
@@ -551,8 +558,8 @@ NB_MODULE(native, mod) {
           },
           "plant"_a, "nominal"_a, "payload"_a.none(), "control"_a, "loop"_a, "xd"_a, "dxd"_a,
           "ddxd"_a, "beta"_a, "beta_dot"_a, "beta_rot"_a.none(),
-          "beta_rot_dot"_a.none(), "q"_a, "dq"_a, "tau"_a, "x"_a, "dx"_a, "hx_true"_a,
-          "cx_true"_a, "gx_true"_a, "tau_cmd"_a.none(), "eps"_a.none(), "hx_hat"_a.none(),
+          "beta_rot_dot"_a.none(), "q"_a, "dq"_a, "tau"_a, "x"_a, "dx"_a, "hx_true"_a.none(),
+          "cx_true"_a.none(), "gx_true"_a.none(), "tau_cmd"_a.none(), "eps"_a.none(), "hx_hat"_a.none(),
           "cx_hat"_a.none(), "gx_hat"_a.none(), "q_noise"_a.none(), "dq_noise"_a.none(),
           "disturbance"_a.none(), "q0"_a, "dq0"_a, "law"_a = nb::none(), nb::keep_alive<1, 2>(),
           nb::keep_alive<1, 3>(), nb::keep_alive<1, 4>())

@@ -361,7 +361,7 @@ Status SampledRun::advance(int64_t until) {
         st.step = k;
         return st;
       }
-      record_model(k);
+      if (out_.hx_true != nullptr) record_model(k);  // left out: no file, no estimate
     }
     if (k == last) {
       ++k_;

@@ -32,9 +32,9 @@ struct Outputs {
   double* x = nullptr;        // (N, m)
   double* dx = nullptr;       // (N, m)
   double* eps = nullptr;      // (N, m), FTTP-NN only, or null
-  double* hx_true = nullptr;  // (K, m, m)
-  double* cx_true = nullptr;  // (K, m, m)
-  double* gx_true = nullptr;  // (K, m)
+  double* hx_true = nullptr;  // (K, m, m), or null (sampled mode: no model log)
+  double* cx_true = nullptr;  // (K, m, m), null with hx_true
+  double* gx_true = nullptr;  // (K, m), null with hx_true
   double* hx_hat = nullptr;   // (K, m, m), FTTP-NN only, or null
   double* cx_hat = nullptr;
   double* gx_hat = nullptr;

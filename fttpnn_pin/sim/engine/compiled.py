@@ -83,7 +83,7 @@ class CompiledEngine:
         return _native_loop(run, self.module, progress)
 
     def run_batch(
-        self, runs: Sequence[Prepared], threads: int
+        self, runs: Sequence[Prepared], threads: int, truth: Sequence[bool] | None = None
     ) -> list[LoopResult | SimulationDiverged]:
         """Step the runs in one call of the module's ``run_batch`` on ``threads`` threads.
 
@@ -91,6 +91,9 @@ class CompiledEngine:
             runs: sampled runs of built-in laws (a plugin's law is Python, called each
                 period with the GIL: it runs on :meth:`run`) on arms the module holds.
             threads: at most this many threads (the module takes no more than the runs).
+            truth: per run, whether its log holds Pinocchio's H_x, C_x, g_x where it logs
+                no estimates (:meth:`~fttpnn_pin.sim.setup.Prepared.new_log`; None: every
+                run's does, as does a module built before they could be left out).
 
         Returns:
             per run, in order, its :class:`LoopResult` (``wall_time``: its own stepping
@@ -110,7 +113,12 @@ class CompiledEngine:
             if reason is not None:
                 raise ConfigError(reason, key="engine")
         module = self.module
-        made = [native_stepper(run, module) for run in runs]
+        logged = (
+            [True] * len(runs)
+            if truth is None or not getattr(module, "TRUE_MODEL_OPTIONAL", False)
+            else [bool(t) for t in truth]
+        )
+        made = [native_stepper(run, module, t) for run, t in zip(runs, logged, strict=True)]
         statuses = module.run_batch([stepper for stepper, _log, _at in made], threads, POLL)
         stepped: list[LoopResult | SimulationDiverged] = []
         for run, (_stepper, log, landing), status in zip(runs, made, statuses, strict=True):
@@ -127,14 +135,18 @@ class CompiledEngine:
         return stepped
 
 
-def native_stepper(run: Prepared, module: ModuleType) -> tuple[Any, Recorder, int]:
+def native_stepper(
+    run: Prepared, module: ModuleType, truth: bool = True
+) -> tuple[Any, Recorder, int]:
     """The compiled sampled run of ``run``, not yet stepped: the engine's ``SampledRun``
     (its arms, settings, reference and the log's arrays it writes into), the log, and the
     instant the payload lands (-1: never). One per run: its arms hold their own Pinocchio
     ``Data`` and its controller its own state (a batch, :mod:`fttpnn_pin.sim.batch`, steps
-    many of them at once on threads: :meth:`CompiledEngine.run_batch`)."""
+    many of them at once on threads: :meth:`CompiledEngine.run_batch`). Without ``truth``
+    its log leaves out Pinocchio's H_x, C_x, g_x unless it logs estimates beside them
+    (:meth:`~fttpnn_pin.sim.setup.Prepared.new_log`)."""
     scenario, ref, real = run.scenario, run.reference, run.real
-    log = run.new_log()
+    log = run.new_log(truth)
     landing = payload_step(scenario)
     loop = native_settings(module, run, log)
     loop.substeps, loop.payload_step = scenario.timing.plant_substeps, landing
