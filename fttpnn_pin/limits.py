@@ -37,6 +37,7 @@ __all__ = [
     "claim_blas_buffer",
     "is_resource_error",
     "resource_error",
+    "usable_cores",
 ]
 
 RESOURCE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EMFILE, errno.ENFILE})
@@ -66,6 +67,18 @@ def address_space_limit() -> int | None:
     return None if soft == resource.RLIM_INFINITY else int(soft)
 
 
+def usable_cores() -> int:
+    """The CPUs this process may run on: its CPU affinity where the system has one (a
+    cluster's job pinned to 4 of a node's 64 cores has 4; ``taskset``, cgroups' cpusets), else
+    the machine's count. Every count of cores the package makes is this one: the default
+    ``--jobs``, the most workers, the study estimate's parallel speed-up, the batch's
+    threads, OpenBLAS's threads."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # no affinity here (macOS, Windows)
+        return os.cpu_count() or 1
+
+
 def _blas_threads() -> int:
     """The threads OpenBLAS starts with (the variables it reads, in its order; else every
     CPU this process may run on)."""
@@ -73,11 +86,7 @@ def _blas_threads() -> int:
         value = os.environ.get(name, "")
         if value.strip().isdigit() and int(value) > 0:
             return min(int(value), _BLAS_MAX_THREADS)
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cpus = os.cpu_count() or 1
-    return min(max(cpus, 1), _BLAS_MAX_THREADS)
+    return min(usable_cores(), _BLAS_MAX_THREADS)
 
 
 def _mib(size: int) -> str:

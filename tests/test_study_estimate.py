@@ -110,7 +110,7 @@ def test_the_arithmetic_with_the_short_runs_fixed(tmp_path: Path, monkeypatch) -
         "calibrate",
         lambda run, steps, folder, processes=1, warm=True: Calibration(1e-5, 0.01, 1),
     )
-    monkeypatch.setattr(module.os, "cpu_count", lambda: 1)
+    monkeypatch.setattr(module, "usable_cores", lambda: 1)
     assert estimate_wall(runs, 2, "compiled").wall == pytest.approx(8 * 0.012 + POOL_START + 1.1)
 
 
@@ -149,7 +149,7 @@ def test_kinds_that_are_not_timed_come_from_the_table(tmp_path: Path, monkeypatc
     monkeypatch.setattr(
         module, "calibrate", lambda run, steps, folder, processes=1, warm=True: None
     )
-    monkeypatch.setattr(module.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(module, "usable_cores", lambda: 2)
     plain = estimate_wall(runs, 1, "compiled")
     assert plain.wall == pytest.approx(8 * (RUN_COST + 200 * STEP_COST["compiled"]) + 1.1)
     plugin = estimate_wall(mine, 2, "python")

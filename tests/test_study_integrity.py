@@ -383,3 +383,33 @@ def test_random_study_files_never_give_a_traceback(
         assert len(done.stderr.strip().splitlines()) <= 2, done.stderr  # the plan line, the error
     outside = sorted(p.name for p in root.iterdir())
     assert outside == ["cwd", "s.toml"]  # nothing written beside: only under cwd/results/
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="no CPU affinity here")
+def test_every_core_count_is_the_cpus_this_process_may_use() -> None:
+    """A process pinned to one CPU (a cluster job's cpuset, ``taskset``) counts one core
+    wherever the package counts them — the default ``--jobs`` of study, tune and reproduce,
+    the most workers, the batch's threads — not the machine's."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import os; os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})\n"
+        "from fttpnn_pin.sim.batch import cores\n"
+        "from fttpnn_pin.study.executors import most_workers\n"
+        "import argparse\n"
+        "from fttpnn_pin.cli import reproduce\n"
+        "from fttpnn_pin.cli.options import add_executor_options\n"
+        "jobs = []\n"
+        "for add in (lambda p: add_executor_options(p, 'results'), reproduce.configure_parser):\n"
+        "    parser = argparse.ArgumentParser()\n"
+        "    add(parser)\n"
+        "    jobs.append(parser.parse_args([]).jobs)\n"
+        "print(cores(), most_workers()[1].split(' on ')[1].split(';')[0], jobs)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          check=True)  # fmt: skip
+    assert done.stdout.split("\n")[0] == "1 1 cores [1, 1]"
+    from fttpnn_pin.limits import usable_cores
+
+    assert usable_cores() == len(os.sched_getaffinity(0))

@@ -11,10 +11,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
 from typing import Any
 
 from ..errors import ConfigError
+from ..limits import usable_cores
 from ..scenario.parts import ArmConfig
 from ..values import TASKS
 
@@ -35,9 +35,10 @@ def add_executor_options(parser: argparse.ArgumentParser, what: str) -> None:
     where.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
+        default=usable_cores(),
         metavar="N",
-        help=f"local worker processes (default: the number of CPUs); {what} do not depend on it",
+        help=f"local worker processes (default: the CPUs this process may use); {what} do not "
+        "depend on it",
     )
     where.add_argument(
         "--dask",

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -15,6 +14,7 @@ from ..files import (
     check_output_file,
     check_output_folder,
 )
+from ..limits import usable_cores
 from ..paper.reproduction import reproduce
 from ..study.render import BEGIN, END
 
@@ -33,9 +33,10 @@ def configure_parser(parser: argparse.ArgumentParser, command: str = "reproduce"
     parser.add_argument(
         "--jobs",
         type=int,
-        default=os.cpu_count() or 1,
+        default=usable_cores(),
         metavar="N",
-        help="runs in parallel (default: the number of CPUs); the results do not depend on it",
+        help="runs in parallel (default: the CPUs this process may use); the results do not "
+        "depend on it",
     )
     parser.add_argument(
         "--duration",

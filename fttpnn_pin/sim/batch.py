@@ -24,12 +24,12 @@ or no compiled engine at all — runs on today's single path (``run_prepared`` w
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from types import ModuleType
 
 from ..control.registry import controller_info
 from ..errors import ConfigError, SimulationDiverged
+from ..limits import usable_cores
 from .diagnosis import divergence_hint
 from .engine import POLL, CompiledEngine, engine_fits, select
 from .finish import finish
@@ -41,11 +41,9 @@ __all__ = ["POLL", "batchable", "cores", "simulate_batch"]
 
 
 def cores() -> int:
-    """The cores this process may run on (its CPU affinity, else the machine's count)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
+    """The cores this process may run on (:func:`fttpnn_pin.limits.usable_cores`: its CPU
+    affinity, else the machine's count)."""
+    return usable_cores()
 
 
 def batchable(run: Prepared, module: ModuleType | None) -> bool:

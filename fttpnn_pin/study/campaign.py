@@ -58,7 +58,7 @@ from ..files import (
     write_marker,
     writing_in_place,
 )
-from ..limits import is_resource_error
+from ..limits import is_resource_error, usable_cores
 from ..scenario.core import Scenario, scenario_from_dict
 from ..sim.metric_defs import label
 from ..sim.metrics import Divergence, NullspaceMetrics, RotationMetrics, RunSummary
@@ -859,7 +859,7 @@ def _draw_all(jobs: Sequence[tuple[Path, Callable[[], Any]]]) -> None:
     from ..viz.style import save
 
     forked: list[tuple[int, Path, Callable[[], Any]]] = []
-    if len(jobs) > 1 and (os.cpu_count() or 1) > 1 and start_method() == "fork":
+    if len(jobs) > 1 and usable_cores() > 1 and start_method() == "fork":
         for path, draw in jobs[:-1]:
             pid = os.fork()
             if pid == 0:  # the copy: draw, save, leave without this process's exit handlers

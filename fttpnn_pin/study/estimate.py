@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any
 
 from ..control.registry import CONTROLLERS
-from ..limits import is_resource_error
+from ..limits import is_resource_error, usable_cores
 from .expand import StudyRun
 
 __all__ = [
@@ -395,7 +395,7 @@ def estimate_wall(
         # costs timed on ``processes`` at once hold the sharing of the cores already (and so
         # do those scaled from them); timed alone, or not at all, the cores bound the speed-up
         shared = bool(found) and all(c.together == processes for c in found.values())
-        parallel = processes if shared else max(1, min(processes, os.cpu_count() or 1))
+        parallel = processes if shared else max(1, min(processes, usable_cores()))
         once = max((c.once for c in found.values()), default=0.0)  # every worker, at its start
         start = POOL_START if processes > 1 else 0.0  # one worker: the command's own process
         return (max(total / parallel, longest) + start + once + FINISH_COST[0]

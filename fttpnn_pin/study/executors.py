@@ -65,7 +65,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import ConfigError, FttpnnError, SimulationDiverged
 from ..files import atomic_write_text, json_text
-from ..limits import claim_blas_buffer, is_resource_error
+from ..limits import claim_blas_buffer, is_resource_error, usable_cores
 
 if TYPE_CHECKING:  # the scenario layer (pinocchio, the controllers) only when runs are made
     from ..scenario.core import Scenario
@@ -441,7 +441,7 @@ def most_workers() -> tuple[int, str]:
     core, and :data:`WORKER_MEMORY` each of the memory available now."""
     from ..sim.setup import available_memory
 
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     have = available_memory()
     by_cores = WORKERS_PER_CORE * cores
     by_memory = by_cores if have is None else max(1, have // WORKER_MEMORY)
