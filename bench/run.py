@@ -57,8 +57,10 @@ Prints, in one run:
    own engine times) per core, the floor the batch approaches. The machine is printed first.
 11. with ``--goals`` (that alone; issue 34's "must show"): the floor — one 1 s paper-arm
    run's engine time (FTTP-NN and PID alternated, mass drawn in [0.8, 1.2], each run alone in
-   this process, the mean of 8 of each, timed just before each command: the machine's speed
-   drifts), times the runs, over 2 cores — and against it, each from a fresh process: the
+   this process, the mean of 8 of each, timed just before and just after each command: the
+   machine's speed drifts), times the runs, over 2 cores — and against it, each from a fresh
+   process (whose runs, their files not kept, skip what only a file holds: the true model log
+   of a law without estimates, sim.batch.simulate_batch): the
    whole ``fttpnn-pin study`` of 400 such runs on ``--jobs 2``, on ``--dask local:1`` and
    ``--dask local:2``; and the whole ``fttpnn-pin tune`` of 200 PID trials x 4 seeds of 1 s
    runs (TPE, batches of 8) on ``--jobs 2``. For each: its wall time, its ratio to its
@@ -799,11 +801,13 @@ def goals(tmp: Path, repeat: int) -> None:
     engine_time(("fttpnn", "pid"), 1)  # this process's first runs load the arm: not a floor
     for round_ in range(max(1, repeat)):
         for case, (label, (args, workers, controllers)) in enumerate(cases.items()):
-            engine = engine_time(controllers, 1)
+            before = engine_time(controllers, 1)
             runs = 400 if args[0] == "study" else 800
-            alone = runs * float(np.mean(list(engine.values()))) / 2  # over the 2 cores
             out = tmp / f"round{round_}_case{case}"
             wall, _err = _command([*args, "--out", str(out)])
+            after = engine_time(controllers, 1)  # the machine's speed in the command's minutes
+            one = float(np.mean([*before.values(), *after.values()]))
+            alone = runs * one / 2  # over the 2 cores
             walls, loops = _run_walls(out)
             in_run = sum(loops) / 2
             if label not in best or wall / in_run < best[label][0] / best[label][2]:
@@ -825,7 +829,8 @@ def goals(tmp: Path, repeat: int) -> None:
     )
     print(
         "(floor alone: the runs x one run's engine time alone in this process (FTTP-NN and PID "
-        "alternated, the mean of 8 each), timed just before the command, / 2 cores; in the "
+        "alternated, the mean of 8 each, a full run as simulate makes it), timed just before and "
+        "just after the command, / 2 cores; in the "
         "run: the sum of the runs' own engine times in their workers / 2; goals: the study "
         "within 1.2x, the tune within 1.3x; busy: the runs' own wall times over workers x the "
         "whole command; each case's round with the least wall / floor in the run)"
