@@ -806,8 +806,8 @@ def goals(tmp: Path, repeat: int) -> None:
             out = tmp / f"round{round_}_case{case}"
             wall, _err = _command([*args, "--out", str(out)])
             after = engine_time(controllers, 1)  # the machine's speed in the command's minutes
-            one = float(np.mean([*before.values(), *after.values()]))
-            alone = runs * one / 2  # over the 2 cores
+            each = float(np.mean([*before.values(), *after.values()]))
+            alone = runs * each / 2  # over the 2 cores
             walls, loops = _run_walls(out)
             in_run = sum(loops) / 2
             if label not in best or wall / in_run < best[label][0] / best[label][2]:
