@@ -235,3 +235,38 @@ def test_docs_quote_the_shipped_studies_as_they_run_now(name: str, tmp_path: Pat
     assert difference is None, (
         f"docs/studies.md is stale for {name} ({difference}): run scripts/study_docs.py"
     )
+
+
+@pytest.mark.parametrize("where", ["this process", "local:2"])
+def test_a_plan_made_in_parts_runs_each_run_once_and_reuses_finished_ones(
+    spec, done: Path, tmp_path: Path, where: str
+) -> None:
+    """``run_runs(..., more=...)``: the parts' runs are checked as the first ones are — a
+    run a part repeats is not run twice, a part whose runs finished earlier is taken from
+    their files and counted, not run — and the summaries are those of one plan."""
+    import shutil
+
+    from fttpnn_pin.study.campaign import run_runs
+    from fttpnn_pin.study.executors import LocalPool
+    from fttpnn_pin.study.expand import expand
+
+    runs = expand(spec)
+    target = tmp_path / "runs"
+    for run in runs[6:]:  # the last part finished earlier
+        shutil.copytree(done / "runs" / run.id, target / run.id)
+    parts = [runs[2:5], runs[4:6], runs[6:], []]  # runs[4] twice
+    stream = io.StringIO()
+    executor = InProcess() if where == "this process" else LocalPool(2)
+    try:
+        executed = run_runs(runs[:2], target, executor, title="parts", stream=stream,
+                            more=lambda: parts.pop(0), plan=8)  # fmt: skip
+    finally:
+        executor.close()
+    assert executed.ran == [r.id for r in runs[:6]]  # in the plan's order, runs[4] once
+    assert set(executed.summaries) == {r.id for r in runs}
+    for run in runs:
+        assert executed.summaries[run.id] == json.loads(
+            (done / "runs" / run.id / "summary.json").read_text()
+        )
+    text = stream.getvalue()
+    assert "parts: 8 runs, run as they are made on" in text and "[6/8]" in text

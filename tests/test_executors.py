@@ -155,6 +155,50 @@ def test_chunks_hold_enough_steps_and_leave_the_workers_balanced(spec, tmp_path)
     assert [len(c) for c in chunks(long, 1)] == [1] * 8  # 200,000 steps: a chunk each
 
 
+def test_a_plan_cut_in_parts_is_cut_as_the_whole(spec, tmp_path) -> None:
+    """A plan that comes in parts (a tune's trials, 4 runs each) is cut part by part into
+    the chunks of the whole plan: 2 runs while the plan is young, single runs at its end."""
+    from fttpnn_pin.study.executors import chunks
+
+    tasks = _tasks(spec, tmp_path) * 4  # 32 runs
+    whole = [len(c) for c in chunks(tasks, 2)]
+    parts = [len(c) for k in range(0, 32, 4) for c in chunks(tasks[k : k + 4], 2, 32, k)]
+    assert parts == whole == [2] * 14 + [1] * 4
+
+
+@pytest.mark.parametrize("where", ["this process", "local:2", "dask:local:2"])
+def test_a_plan_in_parts_runs_every_part_and_asks_while_the_workers_run(
+    spec, tmp_path, where
+) -> None:
+    """``run(tasks, on_done, more)``: every part's runs are run and recorded once; the pool
+    asks for the next part as soon as its workers have their chunks — before any record of
+    the first part is in, so what makes a part overlaps the runs — and a part at a time as
+    the chunks leave; this process asks after its runs, Dask for all at first (its
+    scheduler takes the plan whole)."""
+    tasks = _tasks(spec, tmp_path)
+    parts = [tasks[2:4], tasks[4:6], tasks[6:8], []]
+    events: list[str] = []
+
+    def more() -> list:
+        events.append("asked")
+        return parts.pop(0)
+
+    executor = (InProcess() if where == "this process" else LocalPool(2) if where == "local:2"
+                else DaskExecutor("local:2"))  # fmt: skip
+    try:
+        executor.run(tasks[:2], lambda record: events.append(record["id"]), more, 8)
+    finally:
+        executor.close()
+    done = [e for e in events if e != "asked"]
+    assert sorted(done) == sorted(t.id for t in tasks) and events.count("asked") == 4
+    if where == "local:2":
+        assert events[0] == "asked"  # both workers busy with the first part: asked then
+        # and a part at a time, as chunks leave: not the whole plan at first
+        assert "asked" in events[events.index(done[0]) :]
+    if where == "this process":
+        assert events[:3] == [tasks[0].id, tasks[1].id, "asked"]  # nothing to overlap
+
+
 def test_a_worker_killed_mid_chunk_loses_only_the_run_it_ran(spec, tmp_path, monkeypatch) -> None:
     """Chunks of 4 runs on 2 workers, each run as one batch: the third run of the first
     chunk kills its worker before the batch steps. Which run killed it is not known to the

@@ -422,6 +422,8 @@ def run_runs(
     redo_failed: bool = False,
     earlier: Path | None = None,
     started_workers: Callable[[], None] = lambda: None,
+    more: Callable[[], Sequence[R]] | None = None,
+    plan: int | None = None,
 ) -> Executed:
     """Run every unfinished run of ``runs`` into ``runs_dir/<id>/``: the one runner.
 
@@ -447,6 +449,12 @@ def run_runs(
         started_workers: called once the executor's workers are started (not at all when
             nothing is to be run): a thread the caller starts goes there, after the fork
             (:func:`~fttpnn_pin.study.executors.start_method` forks from one thread only).
+        more: the rest of the plan, in parts made while the first runs run (a tune's next
+            trial, asked of Optuna while the workers run the trials asked before it:
+            :data:`~fttpnn_pin.study.executors.More`); each part's runs are checked as
+            ``runs`` are, a run already in the plan is not run twice, and the announcement
+            gives the plan's count (``plan``) instead of what was finished earlier.
+        plan: the runs ``runs`` and ``more`` will make in all (None: ``len(runs)``).
 
     Returns:
         the summaries and wall times of every run, and what was run, taken and redone.
@@ -464,33 +472,51 @@ def run_runs(
             found = None if problem else found
         return found, problem
 
-    for run in runs:
-        folder = runs_dir / run.id
-        found, problem = finished(folder, run)
-        if found is None and earlier is not None and (earlier / run.id).is_dir():
-            there, _ = finished(earlier / run.id, run)
-            if there is not None:
-                _take(earlier / run.id, folder)
-                found, problem = there, None
-                out.taken += 1
-        if problem is not None:  # damaged, foreign or failed: cleared, so the run writes afresh
-            out.redone += 1
-            out.reasons[run.id] = problem
-            _clear(folder / "summary.json")
-        elif found is not None:
-            out.summaries[run.id] = found
-    todo = [r for r in runs if r.id not in out.summaries]
+    by_id: dict[str, R] = {}  # the plan so far, in its order
+    todo: list[R] = []
+
+    def check(part: Sequence[R]) -> list[R]:
+        """The runs of ``part`` new to the plan and not finished: the ones to run."""
+        mine = []
+        for run in part:
+            if run.id in by_id:
+                continue
+            by_id[run.id] = run
+            folder = runs_dir / run.id
+            found, problem = finished(folder, run)
+            if found is None and earlier is not None and (earlier / run.id).is_dir():
+                there, _ = finished(earlier / run.id, run)
+                if there is not None:
+                    _take(earlier / run.id, folder)
+                    found, problem = there, None
+                    out.taken += 1
+            if problem is not None:  # damaged, foreign or failed: cleared, to write afresh
+                out.redone += 1
+                out.reasons[run.id] = problem
+                _clear(folder / "summary.json")
+            elif found is not None:
+                out.summaries[run.id] = found
+                continue
+            mine.append(run)
+        todo.extend(mine)
+        return mine
+
+    first = check(runs)
+    count = len(by_id) if plan is None else max(plan, len(by_id))
+    finished_earlier = (
+        f"{len(by_id) - len(first)} finished earlier, {len(first)} to run"
+        if more is None
+        else "run as they are made"
+    )
     print(
-        f"{title}: {len(runs)} runs, {len(runs) - len(todo)} finished earlier, "
-        f"{len(todo)} to run on {executor.description}"
+        f"{title}: {count} runs, {finished_earlier} on {executor.description}"
         + (f"; {out.redone} redone ({_why(out.reasons)})" if out.redone else ""),
         file=stream, flush=True,
     )  # fmt: skip
-    if todo:  # the workers start while the tasks are made; none for a plan with nothing to run
-        executor.start()
+    if first or more is not None:  # the workers start while the tasks are made; none for a
+        executor.start()  # plan with nothing to run
         started_workers()
-    by_id = {r.id: r for r in runs}
-    progress = RunProgress(len(runs), stream, done=len(runs) - len(todo))
+    progress = RunProgress(count, stream, done=len(by_id) - len(first))
 
     def done(record: dict[str, Any]) -> None:
         run = by_id[record["id"]]
@@ -503,16 +529,29 @@ def run_runs(
             atomic_write_text(runs_dir / run.id / "wall.json", json_text(times))
         progress(label(run), record["summary"], wall)
 
-    tasks = [
-        Task(r.id, r.controller, r.scenario, str(runs_dir / r.id), keep(r),
-             reduce, attach={"scenario_hash": r.scenario_hash, **attach(r)})
-        for r in todo
-    ]  # fmt: skip
+    def tasks(part: Sequence[R]) -> list[Task]:
+        return [
+            Task(r.id, r.controller, r.scenario, str(runs_dir / r.id), keep(r),
+                 reduce, attach={"scenario_hash": r.scenario_hash, **attach(r)})
+            for r in part
+        ]  # fmt: skip
+
+    def more_tasks() -> list[Task]:
+        """The next part of the plan with a run to run (its finished runs counted)."""
+        assert more is not None
+        while part := more():
+            before = len(by_id)
+            mine = check(part)
+            progress.skip(len(by_id) - before - len(mine))
+            if mine:
+                return tasks(mine)
+        return []
+
     try:
-        executor.run(tasks, done)
+        executor.run(tasks(first), done, more_tasks if more is not None else None, count)
     finally:
         progress.close()
-    for run in runs:  # the wall times of runs finished earlier: from their own files
+    for run in by_id.values():  # the wall times of runs finished earlier: from their files
         out.walls.setdefault(run.id, _wall_of(runs_dir / run.id))
     out.ran = [r.id for r in todo]
     out.wall = time.perf_counter() - started

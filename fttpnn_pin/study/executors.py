@@ -111,6 +111,9 @@ _DASK_ADDRESS = re.compile(r"(tcp|tls|ucx|ws|wss)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0
 
 Record = dict[str, Any]
 OnDone = Callable[[Record], None]
+More = Callable[[], Sequence["Task"]]
+"""A plan's further tasks, asked for while the first ones run (a tune's next trial): each
+call returns the next ones, an empty sequence when there are no more."""
 
 
 @dataclass(frozen=True)
@@ -381,7 +384,9 @@ def _steps(task: Task) -> float:
     return float(max(1, task.scenario.timing.steps))
 
 
-def chunks(tasks: Sequence[Task], workers: int) -> list[list[Task]]:
+def chunks(
+    tasks: Sequence[Task], workers: int, plan: int | None = None, before: int = 0
+) -> list[list[Task]]:
     """Cut ``tasks``, in order, into the chunks a local worker is sent at once.
 
     A chunk takes runs until it holds :data:`CHUNK_STEPS` control steps, but never more than
@@ -392,15 +397,20 @@ def chunks(tasks: Sequence[Task], workers: int) -> list[list[Task]]:
     OpenMP's guided schedule), down to one run: the workers take chunks as they finish, so
     the last one's wait for the others is at most about a run, not a chunk — a tune's batch
     of 32 one-second runs went in chunks of 2 and waited 1.5 s over 25 batches.
+
+    ``tasks`` may be a part of a plan that comes in parts (:data:`More`): ``plan`` is the
+    whole plan's count and ``before`` how many of it were cut before, so that the part is cut
+    as the whole plan would be.
     """
-    most = max(1, math.ceil(len(tasks) / (CHUNKS_PER_WORKER * max(1, workers))))
+    total = len(tasks) if plan is None else max(plan, before + len(tasks))
+    most = max(1, math.ceil(total / (CHUNKS_PER_WORKER * max(1, workers))))
     out: list[list[Task]] = []
     chunk: list[Task] = []
     steps = 0.0
     size = most
     for i, task in enumerate(tasks):
         if not chunk and workers > 1:  # a chunk starts: its size from the runs still to cut
-            size = max(1, min(most, math.ceil((len(tasks) - i) / (2 * workers))))
+            size = max(1, min(most, math.ceil((total - before - i) / (2 * workers))))
         chunk.append(task)
         steps += _steps(task)
         if steps >= CHUNK_STEPS or len(chunk) >= size:
@@ -498,13 +508,21 @@ class InProcess:
     def start(self) -> None:
         """Nothing to start."""
 
-    def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
-        """Run ``tasks`` in batches (:func:`chunks`), calling ``on_done`` with each record:
-        a Ctrl-C loses only the batch that was running (the earlier ones' files are
-        written)."""
-        for chunk in chunks(tasks, 1):
-            for record in run_tasks(chunk):
-                on_done(record)
+    def run(
+        self, tasks: Sequence[Task], on_done: OnDone, more: More | None = None,
+        plan: int | None = None,
+    ) -> None:  # fmt: skip
+        """Run ``tasks`` in batches (:func:`chunks`), then those ``more`` gives, calling
+        ``on_done`` with each record: a Ctrl-C loses only the batch that was running (the
+        earlier ones' files are written). ``plan``: the count the plan will have with
+        ``more``'s (unused here: one process has nothing to overlap)."""
+        while True:
+            for chunk in chunks(tasks, 1):
+                for record in run_tasks(chunk):
+                    on_done(record)
+            tasks = more() if more is not None else []
+            if not tasks:
+                return
 
     def close(self) -> None:
         """Nothing to release."""
@@ -557,19 +575,32 @@ class LocalPool:
         theirs.close()
         return _Worker(process, mine)
 
-    def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
+    def run(
+        self, tasks: Sequence[Task], on_done: OnDone, more: More | None = None,
+        plan: int | None = None,
+    ) -> None:  # fmt: skip
         """Run ``tasks`` on the workers, calling ``on_done`` with each record as it comes.
+
+        With ``more``, the plan comes in parts: whenever fewer chunks wait than there are
+        workers, this process asks ``more`` for the next part before it waits for the
+        workers, so that what makes a part (a tune's next trial: Optuna's ask) is made
+        while the workers run the earlier ones, not while they wait. ``plan``: the count
+        the plan will have, so that its parts are cut as the whole would be (:func:`chunks`).
 
         Raises:
             RunError: a run raised an error that is not the package's (its traceback).
         """
+        while not tasks and more is not None:  # a plan whose first part has nothing to run
+            tasks = more()
+            more = more if tasks else None
         if not tasks:  # nothing to run: no worker is started for it
             return
         self.start()  # after close: a pool made anew
-        queue = deque(chunks(tasks, self.jobs))
+        cut = len(tasks)
+        queue = deque(chunks(tasks, self.jobs, plan))
         deaths: dict[str, int] = {}
         try:
-            while queue or any(w.sent for w in self._workers):
+            while queue or any(w.sent for w in self._workers) or more is not None:
                 for worker in list(self._workers):
                     if queue and not worker.sent:
                         worker.sent.extend(queue.popleft())
@@ -577,6 +608,14 @@ class LocalPool:
                             worker.conn.send(list(worker.sent))
                         except OSError:  # it died idle: its chunk goes to the next one
                             self._replace(worker, queue, deaths, on_done, ran=False)
+                if more is not None and len(queue) < self.jobs:
+                    part = more()  # while the workers run: the next loop sends it
+                    if part:
+                        queue.extend(chunks(part, self.jobs, plan, cut))
+                        cut += len(part)
+                    else:
+                        more = None
+                    continue
                 by_wait: dict[Any, _Worker] = {w.conn: w for w in self._workers if w.sent}
                 by_wait.update({w.process.sentinel: w for w in self._workers if w.sent})
                 for ready in wait_for(list(by_wait)):
@@ -728,12 +767,21 @@ class DaskExecutor:
         workers = len(self.client.scheduler_info().get("workers", {}))
         self.description = f"the Dask scheduler at {self.address} ({workers} workers)"
 
-    def run(self, tasks: Sequence[Task], on_done: OnDone) -> None:
+    def run(
+        self, tasks: Sequence[Task], on_done: OnDone, more: More | None = None,
+        plan: int | None = None,
+    ) -> None:  # fmt: skip
         """Submit the tasks, one Dask task per batch (:func:`chunks` for the scheduler's
         workers); call ``on_done`` with each record as its batch finishes (nothing is started
         for no task). A batch that fails there (KilledWorker after the scheduler's own
         retries, or an error) goes back as one Dask task per run, so that only the run that
-        fails is recorded as failed."""
+        fails is recorded as failed. ``more``'s parts are all asked for first (a cluster's
+        scheduler takes the plan whole); ``plan`` is not needed then."""
+        tasks = list(tasks)
+        while more is not None:
+            part = more()
+            tasks += part
+            more = more if part else None
         if not tasks:
             return
         self.start()

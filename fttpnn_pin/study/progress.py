@@ -47,6 +47,13 @@ class RunProgress:
         took = "" if wall is None else f" in {wall:.1f} s"
         print(f"[{self.count}/{self.total}] {label}: {what}{took}", file=self.stream, flush=True)
 
+    def skip(self, runs: int) -> None:
+        """``runs`` of the plan were finished earlier (a plan made in parts): counted, not
+        shown."""
+        self.count += runs
+        if self.bar is not None and runs:
+            self.bar.update(runs)
+
     def close(self) -> None:
         """End the bar (a terminal's line is left as it was)."""
         if self.bar is not None:

@@ -11,8 +11,12 @@ The loop, per batch of ``batch`` trials (trial numbers ``[b, b + batch)``, ``b``
 of ``batch``; the last one cut at the budget): ask the batch's trials one after the other,
 each suggesting every ``[space]`` key; run all their runs at once (several trials in flight);
 then tell them in trial order, each with its constraints (``Trial.set_constraint``: a value
-<= 0 is met) and its objectives' aggregates. The study lives in ``DIR/optuna.journal``
-(``JournalStorage(JournalFileBackend)``), written as it goes.
+<= 0 is met) and its objectives' aggregates. On the local pool a fresh batch's trials are
+asked one by one while the runs of those asked before them run (``run_runs(more=...)``:
+Optuna's ask, 6-8 ms a trial of TPE, no longer leaves the workers waiting): the journal
+gets the same asks, in the same order, before the same tells, so the trials are the same.
+The study lives in ``DIR/optuna.journal`` (``JournalStorage(JournalFileBackend)``),
+written as it goes.
 
 Resume. The sampler is a function of the journal (:mod:`fttpnn_pin.tune.samplers`), and a
 rerun continues the same sequence of journal writes: a batch's trials that were asked are
@@ -520,14 +524,33 @@ def _loop(
                 # asked before an interruption: its missing suggestions, drawn per parameter
                 batch[t.number] = optuna.trial.Trial(study, t._trial_id)
                 _suggest(batch[t.number], spec)
-        while len(study.get_trials(deepcopy=False)) < end:
+        plans: dict[int, list[StudyRun]] = {n: trial_runs(spec, trial.params)
+                                            for n, trial in sorted(batch.items())}  # fmt: skip
+        owner = {r.id: n for n, rs in plans.items() for r in rs}
+
+        def ask(study: optuna.Study = study, batch: dict[int, optuna.Trial] = batch,
+                plans: dict[int, list[StudyRun]] = plans, owner: dict[str, int] = owner,
+                end: int = end) -> list[StudyRun]:  # fmt: skip
+            """The batch's next trial asked, and its runs (none: the batch is asked)."""
+            if len(study.get_trials(deepcopy=False)) >= end:
+                return []
             trial = study.ask()
             _suggest(trial, spec)
             batch[trial.number] = trial
-        plans = {n: trial_runs(spec, trial.params) for n, trial in sorted(batch.items())}
-        runs = list({r.id: r for rs in plans.values() for r in rs}.values())
+            plans[trial.number] = trial_runs(spec, trial.params)
+            owner.update(dict.fromkeys((r.id for r in plans[trial.number]), trial.number))
+            return plans[trial.number]
+
+        # A fresh batch's trials are asked one by one while the runs of those asked before
+        # them run (run_runs' ``more``): the journal holds the same asks, in the same order,
+        # before the same tells, so the trials are those of asking them all first. A batch
+        # an interruption left part-asked asks the rest first, as its resume line counts.
+        streamed = not batch and isinstance(executor, LocalPool)
+        if not streamed:
+            while ask():
+                pass
+        runs = ask() if streamed else list({r.id: r for rs in plans.values() for r in rs}.values())
         summaries: dict[str, dict[str, Any]] = {}
-        owner = {r.id: n for n, rs in plans.items() for r in rs}
 
         def label(run: StudyRun, owner: dict[str, int] = owner) -> str:
             return f"trial {owner[run.id]} repetition {run.repetition}"
@@ -542,6 +565,8 @@ def _loop(
                 stream=stream,
                 label=label,
                 started_workers=started_workers,
+                more=ask if streamed else None,
+                plan=(end - first) * len(runs) if streamed else None,
             )
             result.runs_wall += time.perf_counter() - ran_started
             result.ran += len(executed.ran)
