@@ -43,9 +43,10 @@ def test_the_same_trials_on_the_local_pool_and_on_dask(
 def test_sigkill_mid_tune_then_rerun_gives_the_uninterrupted_trials(
     tmp_path: Path, uninterrupted: str
 ) -> None:
-    """Killed (SIGKILL, the whole group) while the second batch runs: some trials told, some
-    asked and not told, some runs of the batch finished; the rerun asks none twice, runs no
-    finished run again, and ends with the uninterrupted tune's trials, byte for byte."""
+    """Killed (SIGKILL, the whole group) while the second batch runs: some trials told (the
+    first batch, and those of the second whose runs were in), some asked and not told, some
+    runs of the batch finished; the rerun asks none twice, runs no finished run again, and
+    ends with the uninterrupted tune's trials, byte for byte."""
     path = write(tmp_path, SMALL)
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "fttpnn_pin", "tune", str(path), "--out", str(out),
@@ -62,9 +63,13 @@ def test_sigkill_mid_tune_then_rerun_gives_the_uninterrupted_trials(
     study = open_study(load_tune(path), out)
     states = [t.state.name for t in study.get_trials(deepcopy=False)]
     assert states[:4] == ["COMPLETE"] * 4 and "RUNNING" in states[4:], states
+    # a trial is told as soon as its runs are in (and the batch is asked): the rerun's
+    # batch holds the second batch's trials not told, their runs finished or not
+    told = states[4:].count("COMPLETE")
+    left, done = 2 * (4 - told), finished - 8 - 2 * told
     rerun = subprocess.run(argv, capture_output=True, text=True, check=False)
     assert rerun.returncode == 0, rerun.stderr
-    assert f"8 runs, {finished - 8} finished earlier, {16 - finished} to run" in rerun.stderr
+    assert f"{left} runs, {done} finished earlier, {left - done} to run" in rerun.stderr
     assert (out / "trials.csv").read_text() == uninterrupted
 
 

@@ -424,6 +424,7 @@ def run_runs(
     started_workers: Callable[[], None] = lambda: None,
     more: Callable[[], Sequence[R]] | None = None,
     plan: int | None = None,
+    on_summary: Callable[[str, dict[str, Any]], None] | None = None,
 ) -> Executed:
     """Run every unfinished run of ``runs`` into ``runs_dir/<id>/``: the one runner.
 
@@ -455,6 +456,9 @@ def run_runs(
             ``runs`` are, a run already in the plan is not run twice, and the announcement
             gives the plan's count (``plan``) instead of what was finished earlier.
         plan: the runs ``runs`` and ``more`` will make in all (None: ``len(runs)``).
+        on_summary: called in this process with each run's id and summary as the summary
+            comes in (a tune tells a trial whose runs are in while others run); not for a
+            run finished earlier (its summary is in the result).
 
     Returns:
         the summaries and wall times of every run, and what was run, taken and redone.
@@ -528,6 +532,8 @@ def run_runs(
             times = {"wall_time": wall, "loop_time": record.get("loop_time")}  # the engine's
             atomic_write_text(runs_dir / run.id / "wall.json", json_text(times))
         progress(label(run), record["summary"], wall)
+        if on_summary is not None:
+            on_summary(run.id, out.summaries[run.id])
 
     def tasks(part: Sequence[R]) -> list[Task]:
         return [

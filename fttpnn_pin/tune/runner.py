@@ -11,10 +11,13 @@ The loop, per batch of ``batch`` trials (trial numbers ``[b, b + batch)``, ``b``
 of ``batch``; the last one cut at the budget): ask the batch's trials one after the other,
 each suggesting every ``[space]`` key; run all their runs at once (several trials in flight);
 then tell them in trial order, each with its constraints (``Trial.set_constraint``: a value
-<= 0 is met) and its objectives' aggregates. On the local pool a fresh batch's trials are
-asked one by one while the runs of those asked before them run (``run_runs(more=...)``:
-Optuna's ask, 6-8 ms a trial of TPE, no longer leaves the workers waiting): the journal
-gets the same asks, in the same order, before the same tells, so the trials are the same.
+<= 0 is met) and its objectives' aggregates, each as soon as its runs are in and every
+trial of the batch is asked (``run_runs(on_summary=...)``). On the local pool a fresh
+batch's trials are asked one by one while the runs of those asked before them run
+(``run_runs(more=...)``: Optuna's ask, 6-8 ms a trial of TPE, no longer leaves the workers
+waiting). Either way the journal gets the same asks, in the same order, before the same
+tells in the same order, so the trials are those of asking the whole batch, running it,
+then telling it.
 The study lives in ``DIR/optuna.journal`` (``JournalStorage(JournalFileBackend)``),
 written as it goes.
 
@@ -528,11 +531,19 @@ def _loop(
                                             for n, trial in sorted(batch.items())}  # fmt: skip
         owner = {r.id: n for n, rs in plans.items() for r in rs}
 
+        order: list[int] = []  # the batch's trials still to tell, once all are asked
+        asked: list[bool] = [False]  # every trial of the batch asked
+        got: dict[str, dict[str, Any]] = {}  # the batch's summaries so far
+
         def ask(study: optuna.Study = study, batch: dict[int, optuna.Trial] = batch,
                 plans: dict[int, list[StudyRun]] = plans, owner: dict[str, int] = owner,
-                end: int = end) -> list[StudyRun]:  # fmt: skip
+                end: int = end, order: list[int] = order,
+                asked: list[bool] = asked) -> list[StudyRun]:  # fmt: skip
             """The batch's next trial asked, and its runs (none: the batch is asked)."""
-            if len(study.get_trials(deepcopy=False)) >= end:
+            if asked[0] or len(study.get_trials(deepcopy=False)) >= end:
+                if not asked[0]:
+                    asked[0] = True
+                    order.extend(sorted(batch))
                 return []
             trial = study.ask()
             _suggest(trial, spec)
@@ -550,29 +561,16 @@ def _loop(
             while ask():
                 pass
         runs = ask() if streamed else list({r.id: r for rs in plans.values() for r in rs}.values())
-        summaries: dict[str, dict[str, Any]] = {}
 
         def label(run: StudyRun, owner: dict[str, int] = owner) -> str:
             return f"trial {owner[run.id]} repetition {run.repetition}"
 
-        if runs:
-            ran_started = time.perf_counter()
-            executed = run_runs(
-                runs,
-                out / "runs",
-                executor,
-                title=f"tune {spec.name} trials {first}-{end - 1}",
-                stream=stream,
-                label=label,
-                started_workers=started_workers,
-                more=ask if streamed else None,
-                plan=(end - first) * len(runs) if streamed else None,
-            )
-            result.runs_wall += time.perf_counter() - ran_started
-            result.ran += len(executed.ran)
-            summaries = executed.summaries
-        for number, trial in sorted(batch.items()):
-            members = [summaries[r.id] for r in plans[number]]
+        def tell(number: int, plans: dict[int, list[StudyRun]] = plans,
+                 batch: dict[int, optuna.Trial] = batch,
+                 got: dict[str, dict[str, Any]] = got) -> None:  # fmt: skip
+            """Tell trial ``number`` its runs' constraints and objectives, and say it."""
+            trial = batch[number]
+            members = [got[r.id] for r in plans[number]]
             values, held = {}, {}
             for c in spec.constraints:
                 values[c.text], held[c.text] = constraint_value(c, members, spec.share)
@@ -595,6 +593,38 @@ def _loop(
                 file=stream,
                 flush=True,
             )
+
+        def tell_ready(run_id: str | None = None, summary: dict[str, Any] | None = None,
+                       order: list[int] = order, got: dict[str, dict[str, Any]] = got,
+                       plans: dict[int, list[StudyRun]] = plans) -> None:  # fmt: skip
+            """Take a run's summary; tell, in trial order, the trials whose runs are all in
+            — once every trial of the batch is asked: the journal then holds the same asks,
+            in the same order, before the same tells as when the batch is told after its
+            runs, and the tells overlap the runs still running."""
+            if run_id is not None and summary is not None:
+                got[run_id] = summary
+            while order and all(r.id in got for r in plans[order[0]]):
+                tell(order.pop(0))
+
+        if runs:
+            ran_started = time.perf_counter()
+            executed = run_runs(
+                runs,
+                out / "runs",
+                executor,
+                title=f"tune {spec.name} trials {first}-{end - 1}",
+                stream=stream,
+                label=label,
+                started_workers=started_workers,
+                more=ask if streamed else None,
+                plan=(end - first) * len(runs) if streamed else None,
+                on_summary=tell_ready,
+            )
+            result.runs_wall += time.perf_counter() - ran_started
+            result.ran += len(executed.ran)
+            got.update(executed.summaries)
+        ask()  # every trial of the batch is asked: its order is known
+        tell_ready()
     result.loop_wall = time.perf_counter() - loop_started
     frozen = sorted(study.get_trials(deepcopy=False), key=lambda t: t.number)
     result.trials = [_row(spec, t) for t in frozen]
