@@ -269,4 +269,8 @@ def test_a_plan_made_in_parts_runs_each_run_once_and_reuses_finished_ones(
             (done / "runs" / run.id / "summary.json").read_text()
         )
     text = stream.getvalue()
-    assert "parts: 8 runs, run as they are made on" in text and "[6/8]" in text
+    assert "parts: 8 runs, run as they are made on" in text
+    # a line per run run, out of the plan's 8 (the finished part counted when it is asked
+    # for, which on the pool can be before the earlier parts' last records)
+    lines = [line for line in text.splitlines() if line.startswith("[")]
+    assert len(lines) == 6 and all(line.split("]")[0].endswith("/8") for line in lines)
