@@ -171,10 +171,9 @@ def test_a_plan_in_parts_runs_every_part_and_asks_while_the_workers_run(
     spec, tmp_path, where
 ) -> None:
     """``run(tasks, on_done, more)``: every part's runs are run and recorded once; the pool
-    asks for the next part as soon as its workers have their chunks — before any record of
-    the first part is in, so what makes a part overlaps the runs — and a part at a time as
-    the chunks leave; this process asks after its runs, Dask for all at first (its
-    scheduler takes the plan whole)."""
+    and Dask ask for the next part as soon as the workers have the first — before any record
+    of it is in, so what makes a part overlaps the runs — and a part at a time as the
+    batches leave; this process asks after its runs."""
     tasks = _tasks(spec, tmp_path)
     parts = [tasks[2:4], tasks[4:6], tasks[6:8], []]
     events: list[str] = []
@@ -191,8 +190,8 @@ def test_a_plan_in_parts_runs_every_part_and_asks_while_the_workers_run(
         executor.close()
     done = [e for e in events if e != "asked"]
     assert sorted(done) == sorted(t.id for t in tasks) and events.count("asked") == 4
-    if where == "local:2":
-        assert events[0] == "asked"  # both workers busy with the first part: asked then
+    if where != "this process":
+        assert events[0] == "asked"  # the workers busy with the first part: asked then
         # and a part at a time, as chunks leave: not the whole plan at first
         assert "asked" in events[events.index(done[0]) :]
     if where == "this process":
@@ -311,7 +310,7 @@ def test_a_dask_task_carries_a_batch_and_a_failed_batch_goes_back_run_by_run(
     from fttpnn_pin.study import executors
 
     # 8 runs on 2 workers in 2 batches of 4 (the chunks' own sizes: their test)
-    monkeypatch.setattr(executors, "chunks", lambda tasks, workers: [tasks[:4], tasks[4:]])
+    monkeypatch.setattr(executors, "chunks", lambda tasks, workers, *plan: [tasks[:4], tasks[4:]])
     victim = expand(spec)[3].id
     monkeypatch.setenv("FTTPNN_STUDY_KILL", victim)
     out = tmp_path / "out"

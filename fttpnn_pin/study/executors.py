@@ -775,13 +775,13 @@ class DaskExecutor:
         workers); call ``on_done`` with each record as its batch finishes (nothing is started
         for no task). A batch that fails there (KilledWorker after the scheduler's own
         retries, or an error) goes back as one Dask task per run, so that only the run that
-        fails is recorded as failed. ``more``'s parts are all asked for first (a cluster's
-        scheduler takes the plan whole); ``plan`` is not needed then."""
-        tasks = list(tasks)
-        while more is not None:
-            part = more()
-            tasks += part
-            more = more if part else None
+        fails is recorded as failed. With ``more``, the next part is asked for whenever the
+        scheduler holds fewer than two batches a worker, so that what makes a part (a tune's
+        next trial) is made while the cluster runs the earlier ones; ``plan``: the count the
+        plan will have (:func:`chunks`)."""
+        while not tasks and more is not None:  # a plan whose first part has nothing to run
+            tasks = more()
+            more = more if tasks else None
         if not tasks:
             return
         self.start()
@@ -795,7 +795,21 @@ class DaskExecutor:
             by_key[key] = batch
             return self.client.submit(run_tasks, batch, key=key, pure=False)
 
-        pending = as_completed([submit(batch) for batch in chunks(tasks, workers)])
+        pending = as_completed([submit(batch) for batch in chunks(tasks, workers, plan)])
+        cut = len(tasks)
+
+        def top_up() -> None:
+            nonlocal more, cut
+            while more is not None and pending.count() < 2 * workers:
+                part = more()
+                if not part:
+                    more = None
+                    return
+                for batch in chunks(part, workers, plan, cut):
+                    pending.add(submit(batch))
+                cut += len(part)
+
+        top_up()
         for future in pending:
             batch = by_key.pop(future.key)
             if future.status == "finished":
@@ -806,6 +820,7 @@ class DaskExecutor:
                     pending.add(submit([task]))
             else:
                 on_done(_failed(batch[0], f"the Dask task failed: {future.exception()!r}"))
+            top_up()
 
     def close(self) -> None:
         """Close the client (and the local cluster it started), if there is one."""

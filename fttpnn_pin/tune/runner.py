@@ -12,8 +12,8 @@ of ``batch``; the last one cut at the budget): ask the batch's trials one after 
 each suggesting every ``[space]`` key; run all their runs at once (several trials in flight);
 then tell them in trial order, each with its constraints (``Trial.set_constraint``: a value
 <= 0 is met) and its objectives' aggregates, each as soon as its runs are in and every
-trial of the batch is asked (``run_runs(on_summary=...)``). On the local pool a fresh
-batch's trials are asked one by one while the runs of those asked before them run
+trial of the batch is asked (``run_runs(on_summary=...)``). On the local pool and on Dask a
+fresh batch's trials are asked one by one while the runs of those asked before them run
 (``run_runs(more=...)``: Optuna's ask, 6-8 ms a trial of TPE, no longer leaves the workers
 waiting). Either way the journal gets the same asks, in the same order, before the same
 tells in the same order, so the trials are those of asking the whole batch, running it,
@@ -556,7 +556,7 @@ def _loop(
         # them run (run_runs' ``more``): the journal holds the same asks, in the same order,
         # before the same tells, so the trials are those of asking them all first. A batch
         # an interruption left part-asked asks the rest first, as its resume line counts.
-        streamed = not batch and isinstance(executor, LocalPool)
+        streamed = not batch and isinstance(executor, LocalPool | DaskExecutor)
         if not streamed:
             while ask():
                 pass
