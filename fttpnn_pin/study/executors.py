@@ -421,6 +421,42 @@ def chunks(
     return out
 
 
+class _Parts:
+    """A plan that comes in parts (:data:`More`), for an executor that overlaps making them
+    with running them: its first part with a task in it (None: ``more`` has no more), then
+    each further part cut into chunks as the whole plan would be (:func:`chunks`).
+
+    Args:
+        tasks: the plan's first part (empty: the first of ``more``'s with a task is).
+        more: its further parts (None: there are none).
+        plan: the count the plan will have (None: ``len(tasks)``).
+    """
+
+    def __init__(self, tasks: Sequence[Task], more: More | None, plan: int | None) -> None:
+        self.more, self.plan = more, plan
+        while not tasks and self.more is not None:  # a first part with nothing to run
+            tasks = self._take()
+        self.first, self.cut = tasks, len(tasks)
+
+    @property
+    def open(self) -> bool:
+        """Whether ``more`` may give another part."""
+        return self.more is not None
+
+    def chunks(self, workers: int) -> list[list[Task]]:
+        """The next part, in chunks for ``workers`` ([] once there are no more)."""
+        part = self._take()
+        cut = chunks(part, workers, self.plan, self.cut) if part else []
+        self.cut += len(part)
+        return cut
+
+    def _take(self) -> Sequence[Task]:
+        part = self.more() if self.more is not None else []
+        if not part:
+            self.more = None
+        return part
+
+
 def start_method() -> str:
     """How a local worker starts: ``fork`` on Linux from a command with one thread — the
     worker is a copy of the command, the package and the engine imported already (a spawned
@@ -590,17 +626,14 @@ class LocalPool:
         Raises:
             RunError: a run raised an error that is not the package's (its traceback).
         """
-        while not tasks and more is not None:  # a plan whose first part has nothing to run
-            tasks = more()
-            more = more if tasks else None
-        if not tasks:  # nothing to run: no worker is started for it
+        parts = _Parts(tasks, more, plan)
+        if not parts.first:  # nothing to run: no worker is started for it
             return
         self.start()  # after close: a pool made anew
-        cut = len(tasks)
-        queue = deque(chunks(tasks, self.jobs, plan))
+        queue = deque(chunks(parts.first, self.jobs, plan))
         deaths: dict[str, int] = {}
         try:
-            while queue or any(w.sent for w in self._workers) or more is not None:
+            while queue or any(w.sent for w in self._workers) or parts.open:
                 for worker in list(self._workers):
                     if queue and not worker.sent:
                         worker.sent.extend(queue.popleft())
@@ -608,13 +641,8 @@ class LocalPool:
                             worker.conn.send(list(worker.sent))
                         except OSError:  # it died idle: its chunk goes to the next one
                             self._replace(worker, queue, deaths, on_done, ran=False)
-                if more is not None and len(queue) < self.jobs:
-                    part = more()  # while the workers run: the next loop sends it
-                    if part:
-                        queue.extend(chunks(part, self.jobs, plan, cut))
-                        cut += len(part)
-                    else:
-                        more = None
+                if parts.open and len(queue) < self.jobs:
+                    queue.extend(parts.chunks(self.jobs))  # the workers run: sent next loop
                     continue
                 by_wait: dict[Any, _Worker] = {w.conn: w for w in self._workers if w.sent}
                 by_wait.update({w.process.sentinel: w for w in self._workers if w.sent})
@@ -779,10 +807,8 @@ class DaskExecutor:
         scheduler holds fewer than two batches a worker, so that what makes a part (a tune's
         next trial) is made while the cluster runs the earlier ones; ``plan``: the count the
         plan will have (:func:`chunks`)."""
-        while not tasks and more is not None:  # a plan whose first part has nothing to run
-            tasks = more()
-            more = more if tasks else None
-        if not tasks:
+        parts = _Parts(tasks, more, plan)
+        if not parts.first:
             return
         self.start()
         from distributed import as_completed
@@ -795,19 +821,12 @@ class DaskExecutor:
             by_key[key] = batch
             return self.client.submit(run_tasks, batch, key=key, pure=False)
 
-        pending = as_completed([submit(batch) for batch in chunks(tasks, workers, plan)])
-        cut = len(tasks)
+        pending = as_completed([submit(batch) for batch in chunks(parts.first, workers, plan)])
 
         def top_up() -> None:
-            nonlocal more, cut
-            while more is not None and pending.count() < 2 * workers:
-                part = more()
-                if not part:
-                    more = None
-                    return
-                for batch in chunks(part, workers, plan, cut):
+            while parts.open and pending.count() < 2 * workers:
+                for batch in parts.chunks(workers):
                     pending.add(submit(batch))
-                cut += len(part)
 
         top_up()
         for future in pending:
