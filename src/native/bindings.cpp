@@ -559,10 +559,10 @@ NB_MODULE(native, mod) {
           "plant"_a, "nominal"_a, "payload"_a.none(), "control"_a, "loop"_a, "xd"_a, "dxd"_a,
           "ddxd"_a, "beta"_a, "beta_dot"_a, "beta_rot"_a.none(),
           "beta_rot_dot"_a.none(), "q"_a, "dq"_a, "tau"_a, "x"_a, "dx"_a, "hx_true"_a.none(),
-          "cx_true"_a.none(), "gx_true"_a.none(), "tau_cmd"_a.none(), "eps"_a.none(), "hx_hat"_a.none(),
-          "cx_hat"_a.none(), "gx_hat"_a.none(), "q_noise"_a.none(), "dq_noise"_a.none(),
-          "disturbance"_a.none(), "q0"_a, "dq0"_a, "law"_a = nb::none(), nb::keep_alive<1, 2>(),
-          nb::keep_alive<1, 3>(), nb::keep_alive<1, 4>())
+          "cx_true"_a.none(), "gx_true"_a.none(), "tau_cmd"_a.none(), "eps"_a.none(),
+          "hx_hat"_a.none(), "cx_hat"_a.none(), "gx_hat"_a.none(), "q_noise"_a.none(),
+          "dq_noise"_a.none(), "disturbance"_a.none(), "q0"_a, "dq0"_a, "law"_a = nb::none(),
+          nb::keep_alive<1, 2>(), nb::keep_alive<1, 3>(), nb::keep_alive<1, 4>())
       .def(
           "advance",
           [](PySampledRun& self, int64_t until) {
