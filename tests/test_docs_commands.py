@@ -8,7 +8,8 @@ names it (``reproduce --docs docs/reproduction.md`` rewrites the copy, not the p
 code must be the one written on its line (``# exit 3``; 0 without), and a ``console`` block's
 output must be the command's, normalised as ``docs_runner.normalise`` says, its numbers to
 their printed precision (``portable.printed_difference``: the pages were written on another
-CPU; ``pytest -m stored`` runs these again under numpy's shifted bits). The parsing and
+CPU; the tests that compare numbers so are marked ``stored``, which ``.ci/run`` runs again
+under numpy's shifted bits: :func:`_compares_numbers`). The parsing and
 the reasons for a runner of our own (not sybil, not pytest-examples) are in
 ``tests/docs_runner.py``.
 
@@ -34,8 +35,6 @@ from pathlib import Path
 import docs_runner as dr
 import pytest
 from portable import printed_difference
-
-pytestmark = pytest.mark.stored  # the pages were written on another machine
 
 ROOT = dr.ROOT
 COMMANDS = dr.all_commands()
@@ -89,12 +88,30 @@ ALL = os.environ.get("FTTPNN_DOCS_ALL") == "1"
 TIMEOUT = 900
 
 
+def _compares_numbers(command: dr.Command) -> bool:
+    """Whether ``command``'s test compares what it computes here with the page, written on
+    another CPU: an output shown (its own or a step's), a generated table checked after it,
+    or ``validate``'s exit code (its verdict on the model's numbers). Those are ``stored``
+    (tests/portable.py: .ci/run runs them again under numpy's shifted bits); a command the
+    page claims only an exit code of compares nothing numpy computes (a ``compare``, a
+    ``scale`` or a ``simulate`` exits 0 whatever its numbers, a bad input 2)."""
+    texts = [command.text, *command.before]
+    return (
+        command.output is not None
+        or any(step.output is not None for step in _steps(command))
+        or any(key in command.text for key in AFTER_CHECKS)
+        or any(text.startswith("fttpnn-pin validate") for text in texts)
+    )
+
+
 def _params() -> list:
     out = []
     for c in COMMANDS:
         marks = []
         if any(s in c.text or any(s in b for b in c.before) for s in SLOW):
             marks.append(pytest.mark.slow)
+        if _compares_numbers(c):
+            marks.append(pytest.mark.stored)
         out.append(pytest.param(c, id=c.id, marks=marks))
     return out
 
@@ -340,6 +357,7 @@ def _near(words: str, text: str, match: re.Match[str]) -> bool:
     return at != -1 and at <= match.start() < at + len(words) + 40
 
 
+@pytest.mark.stored  # the page's messages were written on another machine
 def test_the_error_catalogue_lists_the_cases_as_they_are(tmp_path: Path) -> None:
     """docs/errors.md's table (scripts/error_catalogue.py) holds tests/test_cli_errors.py's
     cases in order: each one's command as it builds it, exit 2, and the words that test
