@@ -63,7 +63,8 @@ Prints, in one run:
    of a law without estimates, sim.batch.simulate_batch): the
    whole ``fttpnn-pin study`` of 400 such runs on ``--jobs 2``, on ``--dask local:1`` and
    ``--dask local:2``; and the whole ``fttpnn-pin tune`` of 200 PID trials x 4 seeds of 1 s
-   runs (TPE, batches of 8) on ``--jobs 2``. For each: its wall time, its ratio to its
+   runs (TPE, batches of 8) on ``--jobs 2`` (each with the package's bytecode cached, as an
+   installed package has it). For each: its wall time, its ratio to its
    floor, and the workers' share of it (their runs' own wall times over workers x the
    command). Each case's best ratio over ``--repeat`` rounds, the commands alternated
    within a round.
@@ -72,6 +73,7 @@ Prints, in one run:
 from __future__ import annotations
 
 import argparse
+import compileall
 import re
 import subprocess
 import sys
@@ -82,6 +84,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+import fttpnn_pin
 from fttpnn_pin import Scenario, apply_overrides, paper_scenario, simulate
 from fttpnn_pin.control import REGISTRY
 from fttpnn_pin.control.measurement import measure
@@ -773,10 +776,18 @@ def engine_time(controllers: tuple[str, ...], repeat: int) -> dict[str, float]:
 
 
 def _command(args: list[str]) -> tuple[float, str]:
-    """A ``fttpnn-pin`` command in a fresh process: its whole wall time [s] and its stderr."""
+    """A ``fttpnn-pin`` command in a fresh process: its whole wall time [s] and its stderr.
+
+    With Python's bytecode cache, as an installed package has it (pip compiles it) and as
+    Python writes it by default: this checkout's environment may set
+    PYTHONDONTWRITEBYTECODE, which makes every command compile the package's modules anew
+    (0.15-0.2 s of a study's serial time, and as much again in each Dask worker)."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     started = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "fttpnn_pin", *args], check=True,
-                          capture_output=True, text=True)  # fmt: skip
+                          capture_output=True, text=True, env=env)  # fmt: skip
     return time.perf_counter() - started, done.stderr
 
 
@@ -799,6 +810,9 @@ def goals(tmp: Path, repeat: int) -> None:
     # workers (timed in the same minutes, both cores busy); each case keeps its best round
     best: dict[str, tuple[float, float, float, float]] = {}  # wall, alone, in-run, busy
     engine_time(("fttpnn", "pid"), 1)  # this process's first runs load the arm: not a floor
+    # the package's bytecode, which the commands then read as an installed package's
+    # (compileall writes it whatever PYTHONDONTWRITEBYTECODE says)
+    compileall.compile_dir(Path(fttpnn_pin.__file__).parent, quiet=1)
     for round_ in range(max(1, repeat)):
         for case, (label, (args, workers, controllers)) in enumerate(cases.items()):
             before = engine_time(controllers, 1)
