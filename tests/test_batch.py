@@ -14,7 +14,15 @@ import pytest
 
 from fttpnn_pin import apply_overrides, load_scenario, paper_scenario
 from fttpnn_pin.errors import ConfigError, SimulationDiverged
-from fttpnn_pin.sim import Run, batchable, native_module, prepare, run_prepared, simulate_batch
+from fttpnn_pin.sim import (
+    DeferredArrays,
+    Run,
+    batchable,
+    native_module,
+    prepare,
+    run_prepared,
+    simulate_batch,
+)
 
 pytestmark = pytest.mark.skipif(native_module()[0] is None, reason="no compiled engine")
 
@@ -168,6 +176,11 @@ def test_a_run_not_to_be_saved_has_the_same_arrays_and_summary() -> None:
     runs = simulate_batch(_prepared(cases), saved=[False] * len(cases))
     alone = [run_prepared(p) for p in _prepared(cases)]
     assert "eps" in alone[3].derived and "eps" not in runs[3].derived
+    # pid's eps, the funnel's transform of its e, is made when first read, not before
+    assert isinstance(runs[0].arrays, DeferredArrays) and "eps" not in runs[0].arrays.made
+    assert "eps" in runs[0].arrays and runs[0].arrays.shapes()["eps"].shape == runs[0].e.shape
+    assert not isinstance(runs[3].arrays, DeferredArrays)  # FTTP-NN's own eps is made
+    assert not any(isinstance(run.arrays, DeferredArrays) for run in alone)
     truth = {"Hx_true", "Cx_true", "gx_true"}
     for (name, _sets), lean, full in zip(cases, runs, alone, strict=True):
         assert isinstance(lean, Run) and lean.meta == full.meta

@@ -17,6 +17,7 @@ task coordinates (n > m): the redundancy is the null-space term's
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -59,6 +60,7 @@ PAPER_GRAVITY: tuple[float, float, float] = (0.0, -9.8, 0.0)
 PAPER_TIP_FRAME = "tip"
 
 
+@functools.cache  # importlib.resources takes 0.1 ms, and every run of a study asks
 def paper_urdf() -> Path:
     """Path of the shipped URDF of the paper's arm (works from a checkout and an install)."""
     return Path(str(resources.files("fttpnn_pin") / "data" / "planar_2r.urdf"))

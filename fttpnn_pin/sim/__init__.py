@@ -4,7 +4,7 @@ what a run records, the :class:`Run` it returns, and its metrics."""
 from __future__ import annotations
 
 from .batch import batchable, simulate_batch
-from .derive import RunArrays
+from .derive import DeferredArrays, RunArrays
 from .diagnosis import PAPER_CIRCLE_RADIUS, PAPER_PERIOD, divergence_hint
 from .engine import (
     ENGINES,
@@ -67,6 +67,7 @@ __all__ = [
     "PAPER_PERIOD",
     "REQUIRED_ARRAYS",
     "WILSON_Z",
+    "DeferredArrays",
     "Divergence",
     "Engine",
     "EstimateErrors",

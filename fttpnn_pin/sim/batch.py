@@ -71,7 +71,9 @@ def simulate_batch(
             will not is not given what only a file holds: a law without estimates (PID,
             robust, CTC) steps without logging Pinocchio's H_x, C_x, g_x — the summary
             compares them with FTTP-NN's estimates alone, and they cost about 5 % of a PID
-            run's stepping, 3 ms of a 1 s run's 57 — and
+            run's stepping, 3 ms of a 1 s run's 57 — nor its eps, the funnel's
+            transformation of its e (1.2 ms a 1 s PID run), which a file leaves out too
+            and :mod:`~fttpnn_pin.sim.derive` rebuilds; and
             :func:`~fttpnn_pin.sim.finish.finish` does not look whether a controller's own
             eps could be left out of its file (0.9 ms a 1 s FTTP-NN run): its ``derived``
             keeps eps. Every other array, the meta and the summary are the same to the bit.

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -46,6 +46,7 @@ __all__ = [
     "ROW_ARRAYS",
     "TASK_DERIVED",
     "ArrayHeader",
+    "DeferredArrays",
     "RunArrays",
     "arm_of_run",
     "grid",
@@ -138,6 +139,50 @@ def arm_of_run(meta: Mapping[str, Any], urdf_text: str | None = None) -> Arm:
         copy = Path(folder) / (path.name or "arm.urdf")
         copy.write_text(urdf_text, encoding="utf-8")
         return arm_from_meta({**meta, "urdf": str(copy)}, with_visuals=False)
+
+
+class DeferredArrays(Mapping[str, np.ndarray]):
+    """A run's arrays made in this process, some of them only when first read (then kept).
+
+    An unsaved run's eps where the controller has none of its own: the funnel's
+    transformation (17) of its e, which no summary reads and a file leaves out (1.2 ms a 1 s
+    PID run, a tan of every e). Read, it is what :func:`~fttpnn_pin.sim.recorder.
+    error_arrays` makes at once, to the bit (the same call on the same arrays).
+
+    Args:
+        made: the arrays made.
+        deferred: name -> (its shape, the call that makes it), for names not in ``made``.
+    """
+
+    def __init__(
+        self,
+        made: Mapping[str, np.ndarray],
+        deferred: Mapping[str, tuple[tuple[int, ...], Callable[[], np.ndarray]]],
+    ) -> None:
+        self.made = dict(made)
+        self.deferred = {k: v for k, v in deferred.items() if k not in self.made}
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.made or name in self.deferred
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self.made
+        yield from (name for name in self.deferred if name not in self.made)
+
+    def __len__(self) -> int:
+        return len(self.made) + sum(1 for name in self.deferred if name not in self.made)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name not in self.made and name in self.deferred:
+            self.made[name] = self.deferred[name][1]()
+        return self.made[name]
+
+    def shapes(self) -> dict[str, Any]:
+        """name -> array, or for one not made yet its :class:`ArrayHeader` (its shape)."""
+        out: dict[str, Any] = dict(self.made)
+        for name, (shape, _make) in self.deferred.items():
+            out.setdefault(name, ArrayHeader(tuple(shape), np.dtype(float)))
+        return out
 
 
 class RunArrays(Mapping[str, np.ndarray]):

@@ -10,6 +10,8 @@ resolved values, the version) and the task arrays a saved run leaves out to be r
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -19,7 +21,7 @@ from ..control.registry import controller_info
 from ..model.arm import Arm
 from ..model.configuration import continuous_joints
 from ..scenario.core import scenario_to_dict
-from .derive import same_bits
+from .derive import DeferredArrays, same_bits
 from .engine import LoopResult
 from .real_arm import RealArm
 from .results import Run
@@ -34,7 +36,8 @@ def finish(run: Prepared, looped: LoopResult, saved: bool = True) -> Run:
     Args:
         saved: the run may be saved. False: its ``derived`` keeps a controller's own eps
             without comparing it with the funnel's transform (:func:`_derived`), a cost only
-            a file's size repays.
+            a file's size repays, and a controller without its own eps gets none (the
+            funnel's transform of its e, which a file leaves out and no summary reads).
     """
     scenario, arm, ref = run.scenario, run.arm, run.reference
     timing, payload, payload_step = scenario.timing, scenario.payload, looped.payload_step
@@ -69,7 +72,7 @@ def finish(run: Prepared, looped: LoopResult, saved: bool = True) -> Run:
         **looped.engine,
     }
     beta, _rate = ref.axes()  # once: the recorder's bounds and eps, and _derived
-    arrays = dict(looped.log.arrays(ref, run.funnel, arm.task_error, beta))
+    arrays = dict(looped.log.arrays(ref, run.funnel, arm.task_error, beta, transformed=saved))
     if run.nullspace is not None:
         arrays["nullspace_drift"] = nullspace_drift(arm, arrays["q"][looped.log.k_model],
                                                     run.nullspace.posture)  # fmt: skip
@@ -83,7 +86,11 @@ def finish(run: Prepared, looped: LoopResult, saved: bool = True) -> Run:
         if logged is not None:
             arrays.update(logged())
     derived = _derived(run, arrays, beta, own_eps=looped.log.eps is not None, saved=saved)
-    return Run(arrays=arrays, meta=meta, wall_time=looped.wall_time, derived=derived,
+    made: Mapping[str, np.ndarray] = arrays
+    if "eps" not in arrays:  # unsaved, no eps of its own: the funnel's transform, if read
+        transform = functools.partial(run.funnel.transform, arrays["e"], beta)
+        made = DeferredArrays(arrays, {"eps": (arrays["e"].shape, transform)})
+    return Run(arrays=made, meta=meta, wall_time=looped.wall_time, derived=derived,
                own_meta=True)  # fmt: skip
 
 

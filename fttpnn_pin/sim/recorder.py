@@ -98,6 +98,7 @@ class Recorder:
         funnel: Funnel,
         error: TaskError | None = None,
         beta: np.ndarray | None = None,
+        transformed: bool = True,
     ) -> dict[str, np.ndarray]:
         """The run's arrays: logs plus reference, error e, funnel bounds and eps.
 
@@ -105,6 +106,8 @@ class Recorder:
             error: the task error of (x_d, x) (the arm's :meth:`task_error
                 <fttpnn_pin.model.arm.Arm.task_error>`); None for x_d - x.
             beta: ``ref.axes()[0]`` when the caller has it (None: made here).
+            transformed: whether a controller without its own eps gets the funnel's
+                transformation of its error (False: no eps; see :func:`error_arrays`).
 
         For controllers without their own eps, eps is the scenario funnel's transformation
         of their error (NaN outside the funnel), for comparison.
@@ -115,7 +118,7 @@ class Recorder:
             "t": ref.t,
             **self.state,
             **reference_arrays(ref, funnel, beta),
-            **error_arrays(ref.xd, self.state["x"], beta, funnel, error, self.eps),
+            **error_arrays(ref.xd, self.state["x"], beta, funnel, error, self.eps, transformed),
             "t_model": ref.t[self.k_model],
             **self.model,
         }
@@ -138,6 +141,7 @@ def error_arrays(
     funnel: Funnel,
     error: TaskError | None = None,
     eps: np.ndarray | None = None,
+    transformed: bool = True,
 ) -> dict[str, np.ndarray]:
     """A run's task error ``e`` and ``eps``: the controller's own ``eps`` when given, else
     the funnel's transformation (17) of e (NaN outside the funnel).
@@ -145,6 +149,11 @@ def error_arrays(
     Args:
         xd: desired task coordinates (N, m); x: the tip's (N, m); beta: per coordinate (N, m).
         error: the arm's task error of (x_d, x); None for x_d - x.
+        transformed: False: no ``eps`` when the controller has none of its own — the
+            transformation is what a file leaves out and :mod:`~fttpnn_pin.sim.derive`
+            rebuilds, and no summary reads it (1.2 ms a 1 s PID run: a tan of every e).
     """
     e = xd - x if error is None else error(xd, x)
-    return {"e": e, "eps": funnel.transform(e, beta) if eps is None else eps}
+    if eps is not None:
+        return {"e": e, "eps": eps}
+    return {"e": e, "eps": funnel.transform(e, beta)} if transformed else {"e": e}

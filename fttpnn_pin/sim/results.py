@@ -80,6 +80,7 @@ from .derive import (
     ROW_ARRAYS,
     TASK_DERIVED,
     ArrayHeader,
+    DeferredArrays,
     RunArrays,
     grid,
     joint_angles,
@@ -157,7 +158,8 @@ class Run:
 
     def __post_init__(self) -> None:
         arrays = self.arrays
-        check_layout(arrays.shapes() if isinstance(arrays, RunArrays) else arrays, self.meta,
+        lazy = isinstance(arrays, (RunArrays, DeferredArrays))
+        check_layout(arrays.shapes() if lazy else arrays, self.meta,
                      meta_forms=not self.own_meta)  # fmt: skip
         unknown = sorted(set(self.derived) - set(TASK_DERIVED))
         if unknown:
