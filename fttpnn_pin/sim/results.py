@@ -158,9 +158,8 @@ class Run:
 
     def __post_init__(self) -> None:
         arrays = self.arrays
-        lazy = isinstance(arrays, (RunArrays, DeferredArrays))
-        check_layout(arrays.shapes() if lazy else arrays, self.meta,
-                     meta_forms=not self.own_meta)  # fmt: skip
+        shapes = arrays.shapes() if isinstance(arrays, (RunArrays, DeferredArrays)) else arrays
+        check_layout(shapes, self.meta, meta_forms=not self.own_meta)
         unknown = sorted(set(self.derived) - set(TASK_DERIVED))
         if unknown:
             raise RunFileError(f"Run.derived names {unknown}, which are not rebuilt from a run")
