@@ -60,9 +60,13 @@ PAPER_GRAVITY: tuple[float, float, float] = (0.0, -9.8, 0.0)
 PAPER_TIP_FRAME = "tip"
 
 
-@functools.cache  # importlib.resources takes 0.1 ms, and every run of a study asks
 def paper_urdf() -> Path:
     """Path of the shipped URDF of the paper's arm (works from a checkout and an install)."""
+    return _shipped_urdf()
+
+
+@functools.cache  # importlib.resources takes 0.1 ms, and every run of a study asks
+def _shipped_urdf() -> Path:
     return Path(str(resources.files("fttpnn_pin") / "data" / "planar_2r.urdf"))
 
 
