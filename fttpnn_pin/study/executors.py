@@ -775,10 +775,16 @@ class DaskExecutor:
             # glibc's mmap threshold at 128 KiB, so that every temporary array of a run's
             # summary (a 1 s paper run's: 320 KiB) is mapped and faulted in anew: a run's
             # Python took 2-3x as long as in a local pool's worker (bench/run.py --goals)
+            # And two monitors for a dashboard this cluster does not have: the event loops'
+            # blocking check every 20 ms and the system monitor every 0.5 s took 0.1 s of CPU
+            # a second, idle, across the command and its workers (1.7 s of a 17 s study on
+            # 2 cores); at 1 s and 5 s, 0.03 s.
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ") or {})
             environ.pop("MALLOC_TRIM_THRESHOLD_", None)
             quiet = {"distributed.worker.profile.enabled": False,
-                     "distributed.nanny.pre-spawn-environ": environ}  # fmt: skip
+                     "distributed.nanny.pre-spawn-environ": environ,
+                     "distributed.admin.tick.interval": "1s",
+                     "distributed.admin.system-monitor.interval": "5s"}  # fmt: skip
             with dask.config.set(quiet):
                 self.cluster = LocalCluster(
                     n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
