@@ -160,6 +160,8 @@ class DeferredArrays(Mapping[str, np.ndarray]):
         deferred: Mapping[str, tuple[tuple[int, ...], Callable[[], np.ndarray]]],
     ) -> None:
         self.made = dict(made)
+        # a deferred name stays here once made (and in ``made``): the keys do not change
+        # while a caller iterates them and reads each
         self.deferred = {k: v for k, v in deferred.items() if k not in self.made}
 
     def __contains__(self, name: object) -> bool:
