@@ -331,6 +331,68 @@ def test_a_dask_task_carries_a_batch_and_a_failed_batch_goes_back_run_by_run(
     assert len(singles) == 4 and f"fttpnn-batch-{victim}-1" in singles
 
 
+def test_a_dask_batch_lost_with_its_worker_after_it_finished_is_read_when_it_is_again(
+    spec, monkeypatch
+) -> None:
+    """A batch that finished on a worker which then died (running another batch) is lost,
+    and the scheduler computes it again: the runner waits for it, it does not record its
+    runs as failed (a killed-worker study under load recorded "the Dask task failed: None").
+    Stand-ins for the client and ``as_completed``: the first batch, of one run, is read as
+    lost once; nothing is submitted again."""
+    import collections
+
+    import distributed
+
+    from fttpnn_pin.study import executors
+
+    class Future:
+        def __init__(self, key: str, batch: list) -> None:
+            self.key, self.batch, self.reads = key, batch, 0
+
+        @property
+        def status(self) -> str:
+            self.reads += 1
+            return "lost" if self.key.endswith("-1") and self.reads == 1 else "finished"
+
+        def result(self) -> list:
+            return [{"id": task.id} for task in self.batch]
+
+    class Client:
+        def scheduler_info(self) -> dict:
+            return {"workers": {"a": {}, "b": {}}}
+
+        def submit(self, function, batch, key, pure) -> Future:  # type: ignore[no-untyped-def]
+            submitted.append(key)
+            return Future(key, batch)
+
+    class AsCompleted:
+        def __init__(self, futures: list) -> None:
+            self.queue = collections.deque(futures)
+
+        def add(self, future: Future) -> None:
+            self.queue.append(future)
+
+        def count(self) -> int:
+            return len(self.queue)
+
+        def __iter__(self):  # type: ignore[no-untyped-def]
+            while self.queue:
+                yield self.queue.popleft()
+
+    monkeypatch.setattr(distributed, "as_completed", AsCompleted)
+    monkeypatch.setattr(executors, "chunks", lambda tasks, workers, *plan: [tasks[:1], tasks[1:]])
+    tasks = [executors.Task(r.id, r.controller, r.scenario, "unused") for r in expand(spec)]
+    submitted: list[str] = []
+    executor = DaskExecutor("local:2")
+    executor.client = Client()
+    done: list = []
+    executor.run(tasks, done.append)
+    executor.client = None  # nothing was started
+    assert sorted(record["id"] for record in done) == sorted(task.id for task in tasks)
+    assert all("summary" not in record for record in done)  # none recorded as failed
+    assert len(submitted) == 2  # the lost one was waited for, not run again
+
+
 def test_a_pool_starts_its_workers_for_runs_and_closes_them() -> None:
     """Made, or run with nothing to run, a pool has no worker; started, it has them all (the
     runner starts it once it knows a run is to be run: they are warm for its first run)."""

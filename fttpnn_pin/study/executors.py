@@ -751,7 +751,8 @@ class DaskExecutor:
         self.client: Any = None
         if self.local:  # started by start(): not for a plan with nothing to run
             count = address.partition(":")[2]
-            self.description = f"a Dask LocalCluster of {count} worker processes"
+            noun = "process" if count == "1" else "processes"
+            self.description = f"a Dask LocalCluster of {count} worker {noun}"
         else:  # connected now: a wrong address is said before anything runs
             self.start()
 
@@ -778,13 +779,18 @@ class DaskExecutor:
             # And two monitors for a dashboard this cluster does not have: the event loops'
             # blocking check every 20 ms and the system monitor every 0.5 s took 0.1 s of CPU
             # a second, idle, across the command and its workers (1.7 s of a 17 s study on
-            # 2 cores); at 1 s and 5 s, 0.03 s.
+            # 2 cores); at 1 s and 5 s, 0.03 s. And the memory monitors, every 0.1 s in each
+            # worker (its event loop's thread, which takes the GIL from the runs) and in each
+            # nanny (in this command): every 1 s, the command's CPU while a 400-run study ran
+            # went from 1.6-2.0 to 1.4-1.6 s; the limit it enforces (terminate at 95 % of
+            # the worker's memory) is a backstop here, where a run checks its memory itself.
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ") or {})
             environ.pop("MALLOC_TRIM_THRESHOLD_", None)
             quiet = {"distributed.worker.profile.enabled": False,
                      "distributed.nanny.pre-spawn-environ": environ,
                      "distributed.admin.tick.interval": "1s",
-                     "distributed.admin.system-monitor.interval": "5s"}  # fmt: skip
+                     "distributed.admin.system-monitor.interval": "5s",
+                     "distributed.worker.memory.monitor-interval": "1s"}  # fmt: skip
             with dask.config.set(quiet):
                 self.cluster = LocalCluster(
                     n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
@@ -837,7 +843,14 @@ class DaskExecutor:
         top_up()
         for future in pending:
             batch = by_key.pop(future.key)
-            if future.status == "finished":
+            if future.status in ("lost", "pending"):
+                # finished, then lost with its worker before it was read (the worker died
+                # running another batch): the scheduler computes it again, and it comes
+                # back here when it has (read as failed, its runs were recorded "the Dask
+                # task failed: None", tests/test_executors.py)
+                by_key[future.key] = batch
+                pending.add(future)
+            elif future.status == "finished":
                 for record in future.result():
                     on_done(record)
             elif len(batch) > 1:  # which run failed it is not known: each alone
