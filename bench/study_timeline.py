@@ -57,6 +57,7 @@ def main() -> None:
         wrap(campaign, name)
     for name in ("start", "run", "close"):
         wrap(executors.LocalPool, name)
+        wrap(executors.DaskExecutor, name)
     with contextlib.suppress(SystemExit):  # the command's exit code: its own output says
         cli.main(["study", *sys.argv[1:]])
     end = time.perf_counter() - STARTED

@@ -151,20 +151,26 @@ def save(fig: Figure, path: str | Path, dpi: int = 110) -> Path:
 
 
 def warm_up() -> None:
-    """Draw a small figure with a title, labels, a legend and constrained layout into memory.
+    """Draw a small figure with a title, labels, a legend, a box plot on a log axis and
+    constrained layout into memory.
 
     A process's first figure pays for loading the fonts and for the renderer's and text
     layout's first use (0.1 s here); a command can pay that in a thread while its runs run
-    (:class:`fttpnn_pin.study.campaign.Prefetch`). Nothing global changes: the figures drawn
-    afterwards are the same bytes.
+    (:class:`fttpnn_pin.study.campaign.Prefetch`). The box plot is there because
+    Matplotlib's ``boxplot`` reads every rc setting, the backend's too, which resolves the
+    default backend by importing pyplot (0.08 s): a study's distributions figure paid that
+    after its runs. Nothing else global changes: the figures drawn afterwards are the same
+    bytes.
     """
     import io
 
     fig = Figure(figsize=(2.0, 1.5), layout="constrained")
-    ax = fig.subplots()
-    ax.plot([0.0, 1.0], [0.0, 1.0], label="$e_1$")
-    ax.set(xlabel="t [s]", ylabel="|e| [m]", title="warm-up")
-    ax.legend()
+    line, box = fig.subplots(1, 2)
+    line.plot([0.0, 1.0], [0.0, 1.0], label="$e_1$")
+    line.set(xlabel="t [s]", ylabel="|e| [m]", title="warm-up")
+    line.legend()
+    box.boxplot([[1e-3, 1e-2, 1e-1]], tick_labels=["a"])
+    box.set_yscale("log")
     fig.savefig(io.BytesIO(), format="png", dpi=50)
 
 
