@@ -393,6 +393,32 @@ def test_a_dask_batch_lost_with_its_worker_after_it_finished_is_read_when_it_is_
     assert len(submitted) == 2  # the lost one was waited for, not run again
 
 
+def test_closing_a_dask_cluster_drops_its_info_records(caplog) -> None:
+    """What a closing local cluster logs below a warning (a refused heartbeat's traceback,
+    after the cluster restored its loggers' level) is dropped; a warning is not; the level
+    is restored after."""
+    import logging
+
+    class Closing:
+        def close(self) -> None:
+            logging.getLogger("distributed.batched").info("Batched Comm Closed")
+            logging.getLogger("distributed.nanny").warning("Worker process still alive")
+
+    root = logging.getLogger("distributed")
+    before = root.level
+    root.setLevel(logging.INFO)  # Dask's own default
+    try:
+        executor = DaskExecutor("local:1")
+        executor.client, executor.cluster = Closing(), Closing()
+        with caplog.at_level(logging.INFO, logger="distributed"):
+            root.setLevel(logging.INFO)
+            executor.close()
+        assert [r.getMessage() for r in caplog.records] == ["Worker process still alive"] * 2
+        assert root.level == logging.INFO and executor.client is executor.cluster is None
+    finally:
+        root.setLevel(before)
+
+
 def test_a_pool_starts_its_workers_for_runs_and_closes_them() -> None:
     """Made, or run with nothing to run, a pool has no worker; started, it has them all (the
     runner starts it once it knows a run is to be run: they are warm for its first run)."""

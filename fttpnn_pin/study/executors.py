@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import logging
 import math
 import multiprocessing
 import os
@@ -861,11 +862,22 @@ class DaskExecutor:
             top_up()
 
     def close(self) -> None:
-        """Close the client (and the local cluster it started), if there is one."""
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        """Close the client (and the local cluster it started), if there is one.
+
+        Dask's messages below a warning are dropped meanwhile: a local cluster restores its
+        loggers' level (info) before its event loop stops, and a heartbeat the closing
+        scheduler refused then printed an info record with its traceback after a study's
+        last line (once in a 400-run ``local:1`` study)."""
+        loggers = logging.getLogger("distributed")
+        level = loggers.level
+        loggers.setLevel(max(logging.WARNING, loggers.getEffectiveLevel()))
+        try:
+            if self.client is not None:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            loggers.setLevel(level)
         self.client = self.cluster = None
 
 
