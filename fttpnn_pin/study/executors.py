@@ -816,10 +816,11 @@ class DaskExecutor:
         workers); call ``on_done`` with each record as its batch finishes (nothing is started
         for no task). A batch that fails there (KilledWorker after the scheduler's own
         retries, or an error) goes back as one Dask task per run, so that only the run that
-        fails is recorded as failed. With ``more``, the next part is asked for whenever the
-        scheduler holds fewer than two batches a worker, so that what makes a part (a tune's
-        next trial) is made while the cluster runs the earlier ones; ``plan``: the count the
-        plan will have (:func:`chunks`)."""
+        fails is recorded as failed; one lost with its worker after it finished is waited
+        for while the scheduler computes it again. With ``more``, the next part is asked for
+        whenever the scheduler holds fewer than two batches a worker, so that what makes a
+        part (a tune's next trial) is made while the cluster runs the earlier ones;
+        ``plan``: the count the plan will have (:func:`chunks`)."""
         parts = _Parts(tasks, more, plan)
         if not parts.first:
             return
