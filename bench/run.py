@@ -67,7 +67,7 @@ Prints, in one run:
    installed package has it). For each: its wall time, its ratio to its
    floor, and the workers' share of it (their runs' own wall times over workers x the
    command). Each case's best ratio over ``--repeat`` rounds, the commands alternated
-   within a round.
+   within a round, then every round's, for the spread the best one hides.
 """
 
 from __future__ import annotations
@@ -809,6 +809,7 @@ def goals(tmp: Path, repeat: int) -> None:
     # floors: its runs timed alone just before it, and its runs' own engine times in their
     # workers (timed in the same minutes, both cores busy); each case keeps its best round
     best: dict[str, tuple[float, float, float, float]] = {}  # wall, alone, in-run, busy
+    rounds: dict[str, list[tuple[float, float, float, float]]] = {}  # every round, in order
     engine_time(("fttpnn", "pid"), 1)  # this process's first runs load the arm: not a floor
     # the package's bytecode, which the commands then read as an installed package's
     # (compileall writes it whatever PYTHONDONTWRITEBYTECODE says)
@@ -824,14 +825,21 @@ def goals(tmp: Path, repeat: int) -> None:
             alone = runs * each / 2  # over the 2 cores
             walls, loops = _run_walls(out)
             in_run = sum(loops) / 2
+            figures = (wall, alone, in_run, sum(walls) / (workers * wall))
+            rounds.setdefault(label, []).append(figures)
             if label not in best or wall / in_run < best[label][0] / best[label][2]:
-                best[label] = (wall, alone, in_run, sum(walls) / (workers * wall))
+                best[label] = figures
     print(f"{'':>26}  {'wall':>6}  {'floor alone':>16}  {'floor in the run':>21}  busy")
     for label, (wall, alone, in_run, busy) in best.items():
         print(
             f"{label:>26}: {wall:5.1f} s  {alone:5.1f} s  {wall / alone:4.2f}x  "
             f"{in_run:10.1f} s  {wall / in_run:4.2f}x  {100 * busy:3.0f} %"
         )
+    if max(map(len, rounds.values())) > 1:  # the spread the best round hides
+        print("every round (wall, / floor alone, / floor in the run):")
+        for label, each in rounds.items():
+            cells = "; ".join(f"{w:.1f} s {w / a:.2f}x {w / r:.2f}x" for w, a, r, _b in each)
+            print(f"{label:>26}: {cells}")
     one = best["study 400, --dask local:1"]
     two = best["study 400, --dask local:2"]
     pool = best["study 400, --jobs 2"]
