@@ -837,8 +837,8 @@ def goals(tmp: Path, repeat: int) -> None:
         )
     if max(map(len, rounds.values())) > 1:  # the spread the best round hides
         print("every round (wall, / floor alone, / floor in the run):")
-        for label, each in rounds.items():
-            cells = "; ".join(f"{w:.1f} s {w / a:.2f}x {w / r:.2f}x" for w, a, r, _b in each)
+        for label, measured in rounds.items():
+            cells = "; ".join(f"{w:.1f} s {w / a:.2f}x {w / r:.2f}x" for w, a, r, _b in measured)
             print(f"{label:>26}: {cells}")
     one = best["study 400, --dask local:1"]
     two = best["study 400, --dask local:2"]
