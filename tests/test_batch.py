@@ -177,7 +177,7 @@ def test_a_run_not_to_be_saved_has_the_same_arrays_and_summary() -> None:
     alone = [run_prepared(p) for p in _prepared(cases)]
     assert "eps" in alone[3].derived and "eps" not in runs[3].derived
     # pid's eps, the funnel's transform of its e, is made when first read, not before
-    assert isinstance(runs[0].arrays, DeferredArrays) and "eps" not in runs[0].arrays.made
+    assert isinstance(runs[0].arrays, DeferredArrays) and "eps" not in runs[0].arrays._cache
     assert "eps" in runs[0].arrays and runs[0].arrays.shapes()["eps"].shape == runs[0].e.shape
     assert not isinstance(runs[3].arrays, DeferredArrays)  # FTTP-NN's own eps is made
     assert not any(isinstance(run.arrays, DeferredArrays) for run in alone)

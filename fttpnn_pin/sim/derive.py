@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -47,6 +47,7 @@ __all__ = [
     "TASK_DERIVED",
     "ArrayHeader",
     "DeferredArrays",
+    "LazyArrays",
     "RunArrays",
     "arm_of_run",
     "grid",
@@ -141,7 +142,59 @@ def arm_of_run(meta: Mapping[str, Any], urdf_text: str | None = None) -> Arm:
         return arm_from_meta({**meta, "urdf": str(copy)}, with_visuals=False)
 
 
-class DeferredArrays(Mapping[str, np.ndarray]):
+class LazyArrays(Mapping[str, np.ndarray]):
+    """A run's arrays, some held (``stored``) and some made on first read and kept: the
+    mapping :class:`DeferredArrays` and :class:`RunArrays` share. Its keys never change
+    (made ones go to ``_cache``), so a caller may read each while iterating them.
+
+    A subclass names its lazy arrays (:meth:`_lazy`), makes one on first read (:meth:`_make`,
+    which may make others with it) and gives one's shape without making it (:meth:`_shape`).
+    """
+
+    stored: dict[str, np.ndarray]
+    _cache: dict[str, np.ndarray]
+
+    def _lazy(self) -> Collection[str]:
+        raise NotImplementedError
+
+    def _make(self, name: str) -> Mapping[str, np.ndarray]:
+        raise NotImplementedError
+
+    def _shape(self, name: str) -> tuple[int, ...]:
+        raise NotImplementedError
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.stored or name in self._lazy()
+
+    def __iter__(self) -> Iterator[str]:
+        yield from self.stored
+        yield from (name for name in self._lazy() if name not in self.stored)
+
+    def __len__(self) -> int:
+        return len(self.stored) + sum(1 for name in self._lazy() if name not in self.stored)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name in self.stored:
+            return self.stored[name]
+        if name not in self._lazy():
+            raise KeyError(name)
+        if name not in self._cache:
+            self._cache.update(self._make(name))
+        return self._cache[name]
+
+    def shapes(self) -> dict[str, Any]:
+        """name -> array, or for one not made yet its :class:`ArrayHeader` (its shape,
+        without computing it)."""
+        out: dict[str, Any] = dict(self.stored)
+        for name in self._lazy():
+            if name in self._cache:
+                out[name] = self._cache[name]
+            elif name not in out:
+                out[name] = ArrayHeader(self._shape(name), np.dtype(float))
+        return out
+
+
+class DeferredArrays(LazyArrays):
     """A run's arrays made in this process, some of them only when first read (then kept).
 
     An unsaved run's eps where the controller has none of its own: the funnel's
@@ -159,35 +212,21 @@ class DeferredArrays(Mapping[str, np.ndarray]):
         made: Mapping[str, np.ndarray],
         deferred: Mapping[str, tuple[tuple[int, ...], Callable[[], np.ndarray]]],
     ) -> None:
-        self.made = dict(made)
-        # a deferred name stays here once made (and in ``made``): the keys do not change
-        # while a caller iterates them and reads each
-        self.deferred = {k: v for k, v in deferred.items() if k not in self.made}
+        self.stored = dict(made)
+        self.deferred = {k: v for k, v in deferred.items() if k not in self.stored}
+        self._cache = {}
 
-    def __contains__(self, name: object) -> bool:
-        return name in self.made or name in self.deferred
+    def _lazy(self) -> Collection[str]:
+        return self.deferred.keys()
 
-    def __iter__(self) -> Iterator[str]:
-        yield from self.made
-        yield from (name for name in self.deferred if name not in self.made)
+    def _make(self, name: str) -> Mapping[str, np.ndarray]:
+        return {name: self.deferred[name][1]()}
 
-    def __len__(self) -> int:
-        return len(self.made) + sum(1 for name in self.deferred if name not in self.made)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        if name not in self.made and name in self.deferred:
-            self.made[name] = self.deferred[name][1]()
-        return self.made[name]
-
-    def shapes(self) -> dict[str, Any]:
-        """name -> array, or for one not made yet its :class:`ArrayHeader` (its shape)."""
-        out: dict[str, Any] = dict(self.made)
-        for name, (shape, _make) in self.deferred.items():
-            out.setdefault(name, ArrayHeader(tuple(shape), np.dtype(float)))
-        return out
+    def _shape(self, name: str) -> tuple[int, ...]:
+        return tuple(self.deferred[name][0])
 
 
-class RunArrays(Mapping[str, np.ndarray]):
+class RunArrays(LazyArrays):
     """A run's arrays, the left-out ones rebuilt on first access and kept.
 
     Args:
@@ -212,7 +251,7 @@ class RunArrays(Mapping[str, np.ndarray]):
         self.meta = meta
         self.info = info
         self.index = index
-        self._cache: dict[str, np.ndarray] = {}
+        self._cache = {}
         self._arm: Arm | None = None
         self._ref: tuple[dict[str, np.ndarray], np.ndarray, Funnel] | None = None
 
@@ -222,39 +261,15 @@ class RunArrays(Mapping[str, np.ndarray]):
         full = int(self.info["rows"])
         return full if self.index is None else int(self.index.size)
 
-    def __contains__(self, name: object) -> bool:
-        return name in self.stored or name in self.derived
+    def _lazy(self) -> Collection[str]:
+        return self.derived
 
-    def __iter__(self) -> Iterator[str]:
-        yield from self.stored
-        yield from (name for name in self.derived if name not in self.stored)
-
-    def __len__(self) -> int:
-        return len(self.stored) + sum(1 for name in self.derived if name not in self.stored)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        if name in self.stored:
-            return self.stored[name]
-        if name not in self.derived:
-            raise KeyError(name)
-        if name not in self._cache:
-            self._cache.update(self._derive(name))
-        return self._cache[name]
-
-    def shapes(self) -> dict[str, Any]:
-        """name -> array, or for a not yet rebuilt one its :class:`ArrayHeader` (its shape,
-        without computing it)."""
-        out: dict[str, Any] = dict(self.stored)
-        n = np.shape(self.stored["dq"])[1:] if "dq" in self.stored else ()
-        m = int(self.meta.get("m", 0))
-        for name in self.derived:
-            if name in self._cache:
-                out[name] = self._cache[name]
-            elif name not in out:
-                shape = (self.rows,) if name == "t" else (self.rows, *n) if name == "tau_cmd" \
-                    else (self.rows, m)  # fmt: skip
-                out[name] = ArrayHeader(shape, np.dtype(float))
-        return out
+    def _shape(self, name: str) -> tuple[int, ...]:
+        if name == "t":
+            return (self.rows,)
+        if name == "tau_cmd":
+            return (self.rows, *(np.shape(self.stored["dq"])[1:] if "dq" in self.stored else ()))
+        return (self.rows, int(self.meta.get("m", 0)))
 
     def at(self, rows: slice | np.ndarray) -> RunArrays:
         """The same arrays at the rows ``rows`` (a slice, or increasing row indices); those
@@ -306,7 +321,7 @@ class RunArrays(Mapping[str, np.ndarray]):
         self._ref = (arrays, self._pick(beta), funnel)
         return self._ref
 
-    def _derive(self, name: str) -> dict[str, np.ndarray]:
+    def _make(self, name: str) -> dict[str, np.ndarray]:
         """The group of arrays ``name`` is rebuilt with (all of them kept)."""
         if name == "t":
             t0 = float(self.info.get("t0", 0.0))

@@ -80,7 +80,7 @@ from .derive import (
     ROW_ARRAYS,
     TASK_DERIVED,
     ArrayHeader,
-    DeferredArrays,
+    LazyArrays,
     RunArrays,
     grid,
     joint_angles,
@@ -158,7 +158,7 @@ class Run:
 
     def __post_init__(self) -> None:
         arrays = self.arrays
-        shapes = arrays.shapes() if isinstance(arrays, (RunArrays, DeferredArrays)) else arrays
+        shapes = arrays.shapes() if isinstance(arrays, LazyArrays) else arrays
         check_layout(shapes, self.meta, meta_forms=not self.own_meta)
         unknown = sorted(set(self.derived) - set(TASK_DERIVED))
         if unknown:
