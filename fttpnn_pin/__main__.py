@@ -1,7 +1,5 @@
 """``python -m fttpnn_pin``: the ``fttpnn-pin`` command."""
 
-import sys
+from .cli.main import command
 
-from .cli.main import main
-
-sys.exit(main())
+command()

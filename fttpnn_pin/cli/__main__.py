@@ -1,7 +1,5 @@
 """``python -m fttpnn_pin.cli``: the ``fttpnn-pin`` command."""
 
-import sys
+from .main import command
 
-from .main import main
-
-sys.exit(main())
+command()

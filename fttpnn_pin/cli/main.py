@@ -11,18 +11,20 @@ machine runs out of memory, disk space or file descriptors (:mod:`fttpnn_pin.lim
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import importlib
 import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from .._version import __version__
 from ..errors import FttpnnError
 from ..limits import check_address_space, claim_blas_buffer, resource_error
 from .interrupt import exit_on_interrupt
 
-__all__ = ["main"]
+__all__ = ["command", "main"]
 
 # name -> (module, one-line help); modules are imported only when their command runs,
 # so `fttpnn-pin validate` does not pay for matplotlib or meshcat.
@@ -77,6 +79,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     code = _main(argv, command, label)
     _end_past_plugin_threads(code)
     return code
+
+
+def command() -> NoReturn:
+    """The ``fttpnn-pin`` executable (and ``python -m fttpnn_pin``): :func:`main`, then
+    the process's exit without the interpreter's teardown.
+
+    The interpreter would spend 0.1-0.2 s after a study freeing every module and object one
+    by one (Matplotlib's, Pinocchio's, the runs' records), which the operating system frees
+    at once when the process ends (docs/controller.md, section 6). The exit keeps everything
+    else the interpreter does: :func:`main` returns, non-daemon threads are waited for,
+    every ``atexit`` handler registered during the command runs (Dask's, multiprocessing's,
+    logging's, temporary folders'), then the standard streams are flushed and the process
+    ends with main's code. A command that ends by an exception (a bug's traceback, a
+    ``SystemExit`` from a signal handler) ends as Python ends it, teardown included.
+    """
+    ending: list[int] = []  # main's code, once it returned
+    me = os.getpid()
+
+    def leave() -> None:  # registered first, so it runs last of the handlers
+        if not ending or os.getpid() != me:  # an exception's exit, or a forked copy
+            return
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing to say
+                stream.flush()
+        os._exit(ending[0])
+
+    atexit.register(leave)
+    ending.append(main())
+    sys.exit(ending[0])
 
 
 def _end_past_plugin_threads(code: int) -> None:
