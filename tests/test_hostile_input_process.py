@@ -207,7 +207,10 @@ def test_a_full_disk_is_one_line_and_leaves_nothing_half_written(
     out = full_disk / "out"
     if command == "simulate":  # a 10 s run's run.npz is larger than the disk
         argv, written = ["simulate", "--out", str(out)], out / "run.npz"
-    elif command == "study":  # 1.4 MB a kept run: the second does not fit
+    elif command == "study":  # 1.4 MB a kept run: a third does not fit on 3 MiB
+        # two workers may write their first runs at once: on 2 MiB both could fail, and no
+        # run would have finished to resume; on 3 MiB the first two always fit, no third
+        subprocess.run(["mount", "-o", "remount,size=3m", str(full_disk)], check=True)
         study = _write_study(tmp_path, "mid", _tiny(1.0))
         argv, written = ["study", str(study), "--keep-runs", "--jobs", "2", "--out", str(out)], None
     elif command == "reproduce":
@@ -236,7 +239,7 @@ def test_a_full_disk_is_one_line_and_leaves_nothing_half_written(
                                                                 else [])  # fmt: skip
     elif command == "study":  # the finished runs stay, whole, and resume on a larger disk
         finished = _check_finished_runs(out, study, keep=True)
-        assert finished >= 1
+        assert 2 <= finished < 8
         moved = tmp_path / "moved"
         shutil.copytree(out, moved)
         rerun = _fttpnn_pin("study", str(study), "--keep-runs", "--jobs", "2", "--out",
