@@ -51,10 +51,10 @@ class Reference:
         rot = 0 if self.beta_rot is None or self.beta_rot_dot is None else 3
 
         def spread(position: np.ndarray, rotation: np.ndarray | None) -> np.ndarray:
-            columns = [np.repeat(position[:, None], m - rot, axis=1)]
-            if rot and rotation is not None:
-                columns.append(np.repeat(rotation[:, None], rot, axis=1))
-            return np.column_stack(columns)
+            columns = np.repeat(position[:, None], m - rot, axis=1)  # C-ordered (N, m - rot)
+            if not (rot and rotation is not None):
+                return columns  # column_stack of one block would copy it row by row
+            return np.column_stack([columns, np.repeat(rotation[:, None], rot, axis=1)])
 
         return spread(self.beta, self.beta_rot), spread(self.beta_dot, self.beta_rot_dot)
 

@@ -163,6 +163,10 @@ _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 """Each section class's field names, looked up once (``dataclasses.fields`` is slow)."""
 
 
+_LEAVES = frozenset({float, int, str, bool})
+"""The leaf types a scenario holds, returned by :func:`_plain` as they are."""
+
+
 def _plain(obj: Any) -> Any:
     """``obj`` as plain data: a dataclass as a dict of its fields and a dict without its None
     values (both recursively), a tuple or list as a list; anything else as it is.
@@ -170,6 +174,8 @@ def _plain(obj: Any) -> Any:
     What ``dataclasses.asdict`` followed by that cleaning gives, without ``asdict``'s deep
     copies of the leaves (floats, strings, booleans: immutable): 0.2 ms a scenario against
     1 ms, paid for every run a study or a tune hands a worker."""
+    if type(obj) in _LEAVES:  # most of a scenario: no dataclass look-up for them
+        return obj
     if isinstance(obj, (tuple, list)):
         return [_plain(v) for v in obj]
     if isinstance(obj, dict):
