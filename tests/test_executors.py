@@ -514,3 +514,39 @@ def test_a_run_off_the_batch_counts_its_stepping_once(tmp_path, monkeypatch) -> 
     (record,) = run_tasks([Task("python", "pid", scenario, str(tmp_path / "python"))])
     assert record["summary"]["failed"] is None and record["summary"]["engine"] == "python"
     assert record["loop_time"] <= record["wall_time"] < 1.5 * record["loop_time"]
+
+
+_BATCHES = """
+import resource, sys
+import numpy as np
+from fttpnn_pin.study.executors import keep_heap
+kept = keep_heap() if sys.argv[1] == "kept" else None
+def batch():  # ten runs' logs of 3.2 MB alive at once, then all freed
+    logs = [np.ones(400_000) for _ in range(10)]
+    return sum(float(log[-1]) for log in logs)
+batch()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(5):
+    batch()
+print(kept, resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+def test_a_process_that_keeps_its_heap_maps_a_batchs_memory_once() -> None:
+    """keep_heap: glibc's adaptive settings give a batch's memory back when it is freed, so
+    the next batch faults every page in again; kept, the pages are reused."""
+    import subprocess
+
+    def faults(mode: str) -> tuple[str, int]:
+        done = subprocess.run([sys.executable, "-c", _BATCHES, mode], capture_output=True,
+                              text=True, check=True, timeout=120)  # fmt: skip
+        kept, count = done.stdout.split()
+        return kept, int(count)
+
+    kept, with_heap = faults("kept")
+    if kept != "True":
+        pytest.skip("not glibc: keep_heap changes nothing here")
+    _none, without = faults("default")
+    pages = 5 * 10 * 400_000 * 8 // 4096  # every page of five batches
+    assert without > pages // 2  # the adaptive settings: each batch faulted in anew
+    assert with_heap < pages // 50

@@ -73,6 +73,8 @@ if TYPE_CHECKING:  # the scenario layer (pinocchio, the controllers) only when r
 
 __all__ = [
     "ATTEMPTS",
+    "HEAP_MMAP_THRESHOLD",
+    "HEAP_TRIM_THRESHOLD",
     "DaskExecutor",
     "InProcess",
     "LocalPool",
@@ -81,6 +83,7 @@ __all__ = [
     "check_workers",
     "chunks",
     "die_with_parent",
+    "keep_heap",
     "make_executor",
     "run_task",
     "start_method",
@@ -270,6 +273,55 @@ def _failed(task: Task, reason: str) -> Record:
     return {"id": task.id, "summary": summary, "wall_time": None, "loop_time": None}
 
 
+HEAP_MMAP_THRESHOLD = 32 * 2**20
+"""glibc's ``M_MMAP_THRESHOLD`` in a process that runs batches [bytes] (its largest: a
+block this large or larger is mapped on its own and given back when freed)."""
+HEAP_TRIM_THRESHOLD = 64 * 2**20
+"""glibc's ``M_TRIM_THRESHOLD`` there [bytes]: the free memory at the top of the heap it
+keeps rather than gives back to the system."""
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # <malloc.h>
+_heap_kept: list[bool] = []  # once per process: [whether glibc took the settings]
+
+
+def keep_heap() -> bool:
+    """Keep this process's freed memory for its next batch of runs (glibc; elsewhere
+    nothing): blocks under :data:`HEAP_MMAP_THRESHOLD` from the heap, and up to
+    :data:`HEAP_TRIM_THRESHOLD` of free heap kept.
+
+    With glibc's own, adaptive settings a batch's memory (its runs' logs, their
+    summaries' temporary arrays) was given back when the batch ended and mapped and faulted
+    in anew by the next: 325 page faults a 1 s paper run in a worker running batches of
+    10, 1 with these; the Python a run beyond its stepping 5.7-6.0 -> 4.3-4.8 ms, and its
+    stepping 1-2 % faster (the log's pages are written by the engine). A run of its own
+    (``simulate``) frees its memory before the next allocates it and loses nothing. The
+    peak is the same either way: a worker keeps at most 64 MiB it no longer uses. Called
+    once per process by the processes that run batches: a local pool's workers, a
+    ``local:N`` Dask cluster's, and the command with ``--jobs 1``.
+
+    Returns:
+        whether glibc took the settings (False: another C library, or none to call).
+    """
+    if not _heap_kept:
+        _heap_kept.append(_set_heap())
+    return _heap_kept[0]
+
+
+def _set_heap() -> bool:
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # musl and others: no mallopt
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    # both: setting either one alone fixes the other at its default (a 128 KiB threshold
+    # maps every log and temporary array on its own: 2,400 faults a run)
+    return bool(mallopt(_M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, HEAP_TRIM_THRESHOLD)
+    )
+
+
 def die_with_parent(parent: int) -> None:
     """End this worker process when ``parent`` (the command that started it) dies.
 
@@ -328,6 +380,7 @@ def _start_worker(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked copy: not the command's handler
     claim_blas_buffer()  # a spawned worker under ``ulimit -v``: as the command does
+    keep_heap()
     from ..sim import engine, run  # noqa: F401  (the package, pinocchio, the engines)
 
     engine.select("auto")
@@ -549,10 +602,13 @@ class InProcess:
         self, tasks: Sequence[Task], on_done: OnDone, more: More | None = None,
         plan: int | None = None,
     ) -> None:  # fmt: skip
-        """Run ``tasks`` in batches (:func:`chunks`), then those ``more`` gives, calling
+        """Run ``tasks`` in batches (:func:`chunks`; this process keeps its freed memory
+        for the next: :func:`keep_heap`), then those ``more`` gives, calling
         ``on_done`` with each record: a Ctrl-C loses only the batch that was running (the
         earlier ones' files are written). ``plan``: the count the plan will have with
         ``more``'s (unused here: one process has nothing to overlap)."""
+        if tasks:
+            keep_heap()
         while True:
             for chunk in chunks(tasks, 1):
                 for record in run_tasks(chunk):
@@ -893,6 +949,7 @@ def _die_with_command(parent: int) -> Any:
 
         def setup(self, worker: Any) -> None:
             die_with_parent(parent)
+            keep_heap()
 
     return DieWithCommand()
 
