@@ -67,7 +67,9 @@ Prints, in one run:
    installed package has it). For each: its wall time, its ratio to its
    floor, and the workers' share of it (their runs' own wall times over workers x the
    command). Each case's best ratio over ``--repeat`` rounds, the commands alternated
-   within a round, then every round's, for the spread the best one hides.
+   within a round, then every round's, for the spread the best one hides; and Dask's
+   speed-up from each case's best round and round by round (a round's two commands
+   run one after the other, where the best rounds may be minutes apart).
 """
 
 from __future__ import annotations
@@ -847,7 +849,15 @@ def goals(tmp: Path, repeat: int) -> None:
         f"Dask local:2 against local:1: {one[0] / two[0]:.2f}x the wall time, "
         f"{(one[0] / one[2]) / (two[0] / two[2]):.2f}x on the runs' own engine times (goal >= "
         f"1.8x); --jobs 2 against Dask local:2: {two[0] / pool[0]:.2f}x, "
-        f"{(two[0] / two[2]) / (pool[0] / pool[2]):.2f}x"
+        f"{(two[0] / two[2]) / (pool[0] / pool[2]):.2f}x (each case's best round)"
+    )
+    # the best rounds of the two may be different rounds, minutes apart on a drifting host:
+    # each round's pair too, the commands run one after the other
+    pairs = zip(rounds["study 400, --dask local:1"], rounds["study 400, --dask local:2"],
+                strict=True)  # fmt: skip
+    print(
+        "Dask local:2 against local:1, round by round (wall; engine times): "
+        + "; ".join(f"{a[0] / b[0]:.2f}x, {(a[0] / a[2]) / (b[0] / b[2]):.2f}x" for a, b in pairs)
     )
     print(
         "(floor alone: the runs x one run's engine time alone in this process (FTTP-NN and PID "
