@@ -290,10 +290,10 @@ def keep_heap() -> bool:
 
     With glibc's own, adaptive settings a batch's memory (its runs' logs, their
     summaries' temporary arrays) was given back when the batch ended and mapped and faulted
-    in anew by the next: 325 page faults a 1 s paper run in a worker running batches of
-    10, 1 with these; the Python a run beyond its stepping 5.7-6.0 -> 4.3-4.8 ms, and its
-    stepping 1-2 % faster (the log's pages are written by the engine). A run of its own
-    (``simulate``) frees its memory before the next allocates it and loses nothing. The
+    in anew by the next: 321-325 page faults a 1 s paper run in a process running batches
+    of 10, 0-1 with these; the Python a run beyond its stepping 5.0-6.0 -> 4.0-4.8 ms. A run
+    of its own (``simulate``) frees its memory before the next allocates it and loses
+    nothing (94 faults a run either way). The
     peak is the same either way: a worker keeps at most 64 MiB it no longer uses. Called
     once per process by the processes that run batches: a local pool's workers, a
     ``local:N`` Dask cluster's, and the command with ``--jobs 1``.
@@ -316,7 +316,7 @@ def _set_heap() -> bool:
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     # both: setting either one alone fixes the other at its default (a 128 KiB threshold
-    # maps every log and temporary array on its own: 2,400 faults a run)
+    # maps every log and temporary array on its own: 2,386 faults a run)
     return bool(mallopt(_M_MMAP_THRESHOLD, HEAP_MMAP_THRESHOLD)) and bool(
         mallopt(_M_TRIM_THRESHOLD, HEAP_TRIM_THRESHOLD)
     )
@@ -607,10 +607,9 @@ class InProcess:
         ``on_done`` with each record: a Ctrl-C loses only the batch that was running (the
         earlier ones' files are written). ``plan``: the count the plan will have with
         ``more``'s (unused here: one process has nothing to overlap)."""
-        if tasks:
-            keep_heap()
         while True:
             for chunk in chunks(tasks, 1):
+                keep_heap()  # once, before the first batch
                 for record in run_tasks(chunk):
                     on_done(record)
             tasks = more() if more is not None else []
