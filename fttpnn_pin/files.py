@@ -398,11 +398,17 @@ def abandon_staged() -> None:
 def writing_in_place(folder: str | Path) -> Iterator[Path]:
     """Mark ``folder`` as written in place by this command (and its workers) while the block
     runs, so that :func:`abandon_staged` clears the temporary files a stopped worker left
-    there. The caller holds the folder's lock: no other command writes it."""
+    there; and clear them when the block ends by an exception: a local pool ends its
+    workers when one of them fails (a full disk), and another may have been saving a run.
+    The caller holds the folder's lock: no other command writes it."""
     path = Path(folder).resolve()
     _IN_PLACE.add(path)
     try:
         yield path
+    except BaseException:
+        with suppress(OSError):
+            remove_stale_temporaries(path)
+        raise
     finally:
         _IN_PLACE.discard(path)
 

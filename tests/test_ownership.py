@@ -525,3 +525,25 @@ def test_the_library_replay_writer_refuses_what_the_cli_refuses(tmp_path: Path, 
         write_html_replay(None, target)  # type: ignore[arg-type]  # refused before the run
     assert (tmp_path / "real.html").read_text() == "mine" if node == "link" else True
     assert not target.is_file() or target.is_symlink()
+
+
+def test_a_folder_written_in_place_loses_its_temporaries_when_the_block_fails(
+    tmp_path: Path,
+) -> None:
+    """A block that fails (a pool's worker met a full disk, the pool ended the others) leaves
+    no temporary file a stopped worker was saving; what it finished stays; a block that ends
+    normally is not swept (it leaves none)."""
+    from fttpnn_pin.files import writing_in_place
+
+    run = tmp_path / "runs" / "abc"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text("{}")
+    stale = run / f".run.npz.x1y2{TEMP_SUFFIX}"
+    with pytest.raises(OSError, match="No space"), writing_in_place(tmp_path):
+        stale.write_bytes(b"half a run")
+        raise OSError(errno.ENOSPC, "No space left on device")
+    assert not stale.exists()
+    assert (run / "summary.json").read_text() == "{}"
+    with writing_in_place(tmp_path):
+        stale.write_bytes(b"a save under way")
+    assert stale.exists()
