@@ -98,12 +98,8 @@ def command() -> NoReturn:
     me = os.getpid()
 
     def leave() -> None:  # registered first, so it runs last of the handlers
-        if not ending or os.getpid() != me:  # an exception's exit, or a forked copy
-            return
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing to say
-                stream.flush()
-        os._exit(ending[0])
+        if ending and os.getpid() == me:  # not an exception's exit, nor a forked copy's
+            _exit_now(ending[0])
 
     atexit.register(leave)
     ending.append(main())
@@ -120,6 +116,11 @@ def _end_past_plugin_threads(code: int) -> None:
         return
     for line in lines:
         print(f"warning: {line}", file=sys.stderr)
+    _exit_now(code)
+
+
+def _exit_now(code: int) -> NoReturn:
+    """Flush the standard streams and end the process with ``code``, now."""
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(OSError, ValueError):  # a closed pipe: nothing more to say
             stream.flush()

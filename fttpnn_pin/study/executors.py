@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import logging
 import math
 import multiprocessing
@@ -280,9 +281,9 @@ HEAP_TRIM_THRESHOLD = 64 * 2**20
 """glibc's ``M_TRIM_THRESHOLD`` there [bytes]: the free memory at the top of the heap it
 keeps rather than gives back to the system."""
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # <malloc.h>
-_heap_kept: list[bool] = []  # once per process: [whether glibc took the settings]
 
 
+@functools.cache  # once per process (a forked copy inherits glibc's settings with it)
 def keep_heap() -> bool:
     """Keep this process's freed memory for its next batch of runs (glibc; elsewhere
     nothing): blocks under :data:`HEAP_MMAP_THRESHOLD` from the heap, and up to
@@ -293,20 +294,13 @@ def keep_heap() -> bool:
     in anew by the next: 321-325 page faults a 1 s paper run in a process running batches
     of 10, 0-1 with these; the Python a run beyond its stepping 5.0-6.0 -> 4.0-4.8 ms. A run
     of its own (``simulate``) frees its memory before the next allocates it and loses
-    nothing (94 faults a run either way). The
-    peak is the same either way: a worker keeps at most 64 MiB it no longer uses. Called
-    once per process by the processes that run batches: a local pool's workers, a
-    ``local:N`` Dask cluster's, and the command with ``--jobs 1``.
+    nothing (94 faults a run either way). The peak is the same either way: a worker keeps
+    at most 64 MiB it no longer uses. Called by the processes that run batches: a local
+    pool's workers, a ``local:N`` Dask cluster's, and the command with ``--jobs 1``.
 
     Returns:
         whether glibc took the settings (False: another C library, or none to call).
     """
-    if not _heap_kept:
-        _heap_kept.append(_set_heap())
-    return _heap_kept[0]
-
-
-def _set_heap() -> bool:
     if not sys.platform.startswith("linux"):
         return False
     try:
