@@ -84,6 +84,44 @@ def _worker_settings() -> tuple[str | None, bool, str | None]:
             os.environ.get("OMP_NUM_THREADS"))  # fmt: skip
 
 
+@pytest.mark.skipif(
+    "forkserver" not in __import__("multiprocessing").get_all_start_methods(),
+    reason="no fork server here: the workers are spawned",
+)
+def test_a_local_clusters_workers_are_forked_from_a_server_that_imported_the_engine(
+    monkeypatch,
+) -> None:
+    """Issue 34: a spawned worker imported distributed and the package anew (1.0-1.3 s of a
+    local:2 cluster's start); now each is forked from a fork server that imported them
+    once, started when the executor was made, and gets the command's environment as it is
+    when the cluster starts (the server's is the one it started with)."""
+    import os
+
+    from fttpnn_pin.sim.engine import native_module
+
+    executor = DaskExecutor("local:1")  # the server starts (or is running already)
+    monkeypatch.setenv("FTTPNN_TEST_LATE", "set after the server started")
+    executor.start()
+    try:
+        (origin,) = executor.client.run(_worker_origin).values()
+    finally:
+        executor.close()
+    parent, grandparent, engine_imported, late = origin
+    assert parent != os.getpid() and grandparent == os.getpid()  # forked by the server
+    assert engine_imported == (native_module()[0] is not None)  # before any batch asked
+    assert late == "set after the server started"
+
+
+def _worker_origin() -> tuple[int, int, bool, str | None]:
+    import os
+
+    import psutil
+
+    parent = os.getppid()
+    return (parent, psutil.Process(parent).ppid(), "fttpnn_pin.sim.native" in sys.modules,
+            os.environ.get("FTTPNN_TEST_LATE"))  # fmt: skip
+
+
 @pytest.mark.parametrize("kind", ["local", "dask"])
 def test_a_killed_worker_loses_only_its_run(
     spec, reference, tmp_path, monkeypatch, kind: str

@@ -262,8 +262,8 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize(("option", "workers"), [("--jobs=2", 2), ("--dask=local:2", 2)])
 def test_workers_die_with_a_killed_command(tmp_path: Path, option: str, workers: int) -> None:
     """SIGKILL of the command: its pool workers (and a resource tracker, when a spawned
-    worker started one; forked workers need none) or Dask workers are gone within a few
-    seconds."""
+    worker started one; forked workers need none) or Dask workers (and the fork server
+    they are forked from, and its resource tracker) are gone within a few seconds."""
     study = tmp_path / "long.toml"
     study.write_text(TINY.replace("seeds = 2", "seeds = 50").replace("0.01", "0.5"))
     argv = [*CLI, str(study), "--out", str(tmp_path / "out"), option]

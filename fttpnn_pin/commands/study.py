@@ -13,7 +13,7 @@ from typing import Any, TextIO
 
 from ..files import KINDS, check_output_folder
 from ..study import campaign
-from ..study.executors import check_workers, make_executor
+from ..study.executors import check_workers, make_executor, warm_up
 from ..study.expand import StudyRun, expand
 from ..study.render import Table
 from ..study.study_file import StudySpec, load_study
@@ -140,6 +140,7 @@ def run_study(
     """
     stream = sys.stderr if stream is None else stream
     workers = check_workers(jobs, dask)  # the options' form and bounds, first
+    warm_up(dask)  # a local cluster's workers: their imports while the file is read
     spec = study if isinstance(study, StudySpec) else load_study(study)
     target = check_output_folder(Path(out or f"results/{spec.name}"), "--out", KINDS["study"])
     runs = expand(spec)  # every drawn value checked before a worker starts

@@ -19,7 +19,9 @@ runs and retry the runs of a worker that died:
 - :class:`DaskExecutor` (``--dask tcp://HOST:8786`` or ``--dask local:N``): one Dask task
   per batch, which the scheduler reschedules when its worker dies; a batch that fails
   there goes back one task per run, likewise; a ``local:N`` cluster (and ``distributed``
-  itself) is started only when there is a run to run.
+  itself) is started only when there is a run to run, its workers forked from a fork
+  server (:func:`start_fork_server`) that imported the package once, from the moment the
+  executor was made.
 
 A batch runs on one thread in its worker: the processes are the parallelism, so the runs'
 Python around the stepping (prepare, summary, files) runs in parallel too, which threads of
@@ -87,7 +89,9 @@ __all__ = [
     "keep_heap",
     "make_executor",
     "run_task",
+    "start_fork_server",
     "start_method",
+    "warm_up",
 ]
 
 ATTEMPTS = 3
@@ -102,6 +106,15 @@ engine and the run's logs; 230 MiB before the stdlib URDF reader and the v2 run 
 rounded up with room for a longer or wider arm's."""
 WATCH_PERIOD = 0.5
 """How often a worker's watchdog looks for its parent [s]."""
+FORK_SERVER_MODULES = ("distributed", "fttpnn_pin.study.executors", "fttpnn_pin.sim.run",
+                       "fttpnn_pin.sim.batch", "fttpnn_pin.sim.native")  # fmt: skip
+"""What the fork server of a ``local:N`` cluster imports once, for every worker forked from
+it (:func:`start_fork_server`): what a worker imports to run its first batch (the engine's
+compiled module skipped where it is not installed)."""
+WORKER_THREADS_ENVIRON = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                          "OPENBLAS_NUM_THREADS": "1"}  # fmt: skip
+"""The numerical libraries' threads a ``local:N`` worker starts with: one, as Dask's nanny
+sets them for a worker it spawns (``distributed.nanny.pre-spawn-environ``)."""
 CHUNK_STEPS = 200_000
 """Control steps a chunk of runs sent to a local worker holds at least (a 10 s paper run:
 one run a chunk), so that the messages' cost (about a millisecond) is lost in the runs'."""
@@ -800,6 +813,7 @@ class DaskExecutor:
         self.cluster: Any = None
         self.client: Any = None
         if self.local:  # started by start(): not for a plan with nothing to run
+            start_fork_server()  # that, at once: its imports while the command reads its input
             count = address.partition(":")[2]
             noun = "process" if count == "1" else "processes"
             self.description = f"a Dask LocalCluster of {count} worker {noun}"
@@ -815,6 +829,8 @@ class DaskExecutor:
         """
         if self.client is not None:
             return
+        if self.local:
+            method = start_fork_server()
         from distributed import Client, LocalCluster
 
         if self.local:
@@ -837,14 +853,20 @@ class DaskExecutor:
             environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ") or {})
             environ.pop("MALLOC_TRIM_THRESHOLD_", None)
             quiet = {"distributed.worker.profile.enabled": False,
+                     "distributed.worker.multiprocessing-method": method,
                      "distributed.nanny.pre-spawn-environ": environ,
                      "distributed.admin.tick.interval": "1s",
                      "distributed.admin.system-monitor.interval": "5s",
                      "distributed.worker.memory.monitor-interval": "1s"}  # fmt: skip
             with dask.config.set(quiet):
+                # env: a worker forked from the server has the environment the server
+                # started with; the nanny sets this process's, as it is now, in each
+                # worker before it runs (what a run reads: FTTPNN_PIN_ENGINE, the tests'
+                # kill hook; what a library reads as it loads is the server's)
                 self.cluster = LocalCluster(
                     n_workers=int(self.address.partition(":")[2]), threads_per_worker=1,
                     processes=True, dashboard_address=None, host="127.0.0.1",
+                    env=dict(os.environ),
                 )  # fmt: skip
             self.client = Client(self.cluster)
             self.client.register_plugin(_die_with_command(os.getpid()))
@@ -931,16 +953,72 @@ class DaskExecutor:
         self.client = self.cluster = None
 
 
-def _die_with_command(parent: int) -> Any:
+def start_fork_server() -> str:
+    """Start multiprocessing's fork server, if this system has one and it is not running,
+    importing :data:`FORK_SERVER_MODULES`; how a ``local:N`` cluster starts its workers:
+    ``forkserver``, or ``spawn`` where there is none (Windows).
+
+    A spawned Dask worker is a new interpreter that imports ``distributed`` and then the
+    package before its first run: 1.0-1.3 s for a ``local:2`` cluster's start, against
+    0.16-0.23 s for workers forked from a server that imported them once, started while the
+    command read its input (and its close 0.22-0.29 s against 0.02-0.04: a forked worker
+    leaves without an interpreter's teardown), measured in one run on this project's
+    2-core machine (2026-12-24, ``/tmp/s42/start2.py``). Forked from the server, not from
+    the command: the command has the cluster's threads by then, and a copy could inherit a
+    lock one of them held (:func:`start_method`). The server is a process of its own; it
+    leaves when this process does. Its environment is this process's with
+    :data:`WORKER_THREADS_ENVIRON` for the variables not set, which is what Dask's nanny
+    gives a worker it spawns; it cannot give one forked from the server (``distributed``'s
+    own setting is not read here: importing it would import numpy, in this process, before
+    the server has started).
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return "spawn"
+    from multiprocessing import forkserver
+
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(FORK_SERVER_MODULES))
+    missing = {k: v for k, v in WORKER_THREADS_ENVIRON.items() if k not in os.environ}
+    os.environ.update(missing)  # the server's environment is this process's, when it starts
+    try:
+        forkserver.ensure_running()
+    finally:
+        for key in missing:
+            del os.environ[key]
+    return "forkserver"
+
+
+def warm_up(dask: str | None) -> None:
+    """Start now what a ``--dask local:N`` cluster's workers will be forked from
+    (:func:`start_fork_server`), so that its imports run while the command reads its input
+    and plans; nothing for another executor. A plan with nothing to run leaves the server
+    unused: it leaves with the command (its imports take another core, not the command's)."""
+    if dask is not None and dask.startswith("local:"):
+        start_fork_server()
+
+
+def _die_with_command(command: int) -> Any:
     """A Dask worker plugin: :func:`die_with_parent` in every worker of a ``local:N``
-    cluster, restarted ones too (their parent is this command: the cluster's nannies run
-    in it)."""
+    cluster, restarted ones too. Their parent is this command (spawned by the nannies,
+    which run in it) or the fork server it started (:func:`start_fork_server`), which
+    leaves when the command does: a worker whose parent is neither (the command is gone
+    already) leaves at once."""
     from distributed import WorkerPlugin
 
     class DieWithCommand(WorkerPlugin):
         name = "fttpnn-die-with-command"
 
         def setup(self, worker: Any) -> None:
+            import psutil  # distributed's own dependency
+
+            parent = os.getppid()
+            if parent != command:
+                try:
+                    served = psutil.Process(parent).ppid() == command
+                except psutil.Error:  # the server is gone already
+                    served = False
+                if not served:
+                    os._exit(0)
             die_with_parent(parent)
             keep_heap()
 

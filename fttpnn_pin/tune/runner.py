@@ -71,7 +71,7 @@ from ..files import (
 from ..sim.outcome import feasible as feasible_verdict
 from ..sim.outcome import funnel_held, held_and_feasible, row_status
 from ..study.campaign import LARGE_RUNS, Prefetch, folder_lock, run_runs
-from ..study.executors import DaskExecutor, InProcess, LocalPool, make_executor
+from ..study.executors import DaskExecutor, InProcess, LocalPool, make_executor, warm_up
 from ..study.expand import StudyRun, expand
 from .samplers import make_sampler
 from .tune_file import Constraint, Objective, TuneSpec, load_tune
@@ -437,6 +437,8 @@ def run_tune(
             key="yes",
         )
     target = check_output_folder(Path(out or f"results/tune_{spec.name}"), "--out", KINDS["tune"])
+    if executor is None:
+        warm_up(dask)  # a local cluster's workers: their imports while Optuna's are made
     with folder_lock(target, target), writing_in_place(target):
         check_output_folder(target, "--out", KINDS["tune"])
         remove_stale_temporaries(target)
