@@ -364,6 +364,53 @@ def test_ctrl_c_during_reproduce_stops_the_workers(tmp_path: Path) -> None:
     assert running == [], "worker processes outlived the command"
 
 
+DASK_STUDY = """[study]
+name = "interrupted"
+controllers = ["fttpnn", "pid"]
+seeds = 40
+duration = 0.5
+[random]
+"plant.mass_scale" = { uniform = [0.8, 1.2] }
+"""
+
+
+@pytest.mark.parametrize("moment", ["starting", "running"])
+def test_ctrl_c_during_a_dask_study_is_one_line_and_leaves_no_process(
+    tmp_path: Path, moment: str
+) -> None:
+    """Issue 34: the local cluster's fork server printed its imports' traceback on a Ctrl-C
+    while it started, and its nannies restarted the stopped workers, with warnings, while
+    the command exited (1-2 in 6-8 Ctrl-Cs during the runs)."""
+    study = tmp_path / "interrupted.toml"
+    study.write_text(DASK_STUDY)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fttpnn_pin", "study", str(study), "--dask", "local:2",
+         "--out", str(out)],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
+    if moment == "starting":
+        time.sleep(0.5)  # the fork server imports
+    else:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not list(out.glob("runs/*/summary.json")):
+            time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole process group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    said = [line for line in err.splitlines() if not line.startswith(("[", "study interrupted"))]
+    assert said == ["fttpnn-pin study: interrupted"], err
+    deadline = time.monotonic() + 30
+    while True:  # nothing of the session outlives the command: workers, server, trackers
+        ps = subprocess.run(["ps", "-o", "stat=", "-s", str(proc.pid)], capture_output=True)
+        running = [s for s in ps.stdout.decode().split() if not s.startswith("Z")]
+        if not running or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert running == [], "processes outlived the command"
+
+
 def test_a_closed_stdout_pipe_ends_quietly(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-m", "fttpnn_pin", "validate", "--samples", "200"],

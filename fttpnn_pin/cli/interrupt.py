@@ -48,6 +48,17 @@ def _stop_resource_tracker() -> None:
             os.kill(pid, signal.SIGKILL)
 
 
+def _quiet_logging() -> None:
+    """No log record from now on, from any thread: a local Dask cluster's scheduler and
+    nannies run in this process's event-loop thread, and warned, between the workers' stop
+    and the exit, that the workers it stops had died and were being restarted, and that
+    their computed results were lost (2 of 6 Ctrl-Cs of a 400-run ``--dask local:2``
+    study)."""
+    logging = sys.modules.get("logging")  # not imported: nothing logs
+    if logging is not None:
+        logging.disable(logging.CRITICAL)
+
+
 def _stop_children() -> None:
     """Terminate every worker process, then wait up to :data:`STOP_WAIT` for them to go
     (a SIGKILL for any still there)."""
@@ -76,6 +87,10 @@ def exit_on_interrupt(label: str) -> None:
         # Ctrl-C) must not start the handler again halfway through
         for each in _SAYS:
             signal.signal(each, signal.SIG_IGN)
+        _quiet_logging()
+        executors = sys.modules.get("fttpnn_pin.study.executors")  # as multiprocessing below
+        if executors is not None:
+            executors.stop_restarts()  # a local Dask cluster's nannies: not after the stop
         _stop_children()  # first: a worker writes into the folders removed next
         abandon_staged()
         _stop_resource_tracker()

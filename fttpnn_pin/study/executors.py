@@ -59,6 +59,7 @@ import sys
 import threading
 import time
 import traceback
+import weakref
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -91,6 +92,7 @@ __all__ = [
     "run_task",
     "start_fork_server",
     "start_method",
+    "stop_restarts",
     "warm_up",
 ]
 
@@ -868,6 +870,7 @@ class DaskExecutor:
                     processes=True, dashboard_address=None, host="127.0.0.1",
                     env=dict(os.environ),
                 )  # fmt: skip
+            _LOCAL_CLUSTERS.add(self.cluster)
             self.client = Client(self.cluster)
             self.client.register_plugin(_die_with_command(os.getpid()))
             return
@@ -970,22 +973,44 @@ def start_fork_server() -> str:
     :data:`WORKER_THREADS_ENVIRON` for the variables not set, which is what Dask's nanny
     gives a worker it spawns; it cannot give one forked from the server (``distributed``'s
     own setting is not read here: importing it would import numpy, in this process, before
-    the server has started).
+    the server has started). It starts with SIGINT blocked, and so do the workers forked
+    from it: a Ctrl-C reaches the whole process group, and the command closes the cluster
+    and says so once (:mod:`fttpnn_pin.cli.interrupt`).
     """
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return "spawn"
-    from multiprocessing import forkserver
+    from multiprocessing import forkserver, resource_tracker
 
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(list(FORK_SERVER_MODULES))
     missing = {k: v for k, v in WORKER_THREADS_ENVIRON.items() if k not in os.environ}
     os.environ.update(missing)  # the server's environment is this process's, when it starts
     try:
-        forkserver.ensure_running()
+        # the server's resource tracker first: its own start unblocks SIGINT in this thread
+        resource_tracker.ensure_running()
+        with _sigint_held():  # the server's mask too: a Ctrl-C printed its imports' traceback
+            forkserver.ensure_running()
     finally:
         for key in missing:
             del os.environ[key]
     return "forkserver"
+
+
+_LOCAL_CLUSTERS: weakref.WeakSet[Any] = weakref.WeakSet()
+"""The ``local:N`` clusters this process started and has not collected."""
+
+
+def stop_restarts() -> None:
+    """Tell the nannies of every ``local:N`` cluster this process started not to restart a
+    worker that goes (``Nanny.close_gracefully``): what the command's Ctrl-C and SIGTERM
+    handler does before it stops the workers (:mod:`fttpnn_pin.cli.interrupt`). A nanny,
+    in this process's event-loop thread, restarted each stopped worker while the command
+    exited, forked a new one and relaunched the resource tracker the handler had ended,
+    with a warning (1 of 8 Ctrl-Cs of a 400-run ``local:2`` study)."""
+    for cluster in list(_LOCAL_CLUSTERS):
+        for nanny in list(getattr(cluster, "workers", {}).values()):
+            with contextlib.suppress(Exception):  # one closing already: nothing to tell it
+                nanny.close_gracefully(reason="fttpnn-pin-interrupted")
 
 
 def warm_up(dask: str | None) -> None:
