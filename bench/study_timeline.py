@@ -8,7 +8,9 @@ closing the pool) and prints, after the command's own output, when each stage st
 long it took and the CPU time this process spent in it (the pool's run: what the command
 itself costs the cores while its workers run), then the runs' own figures from their
 ``wall.json`` files: the workers' busy time, the stepping alone (the goals' "floor in the
-run") and the Python a run beyond its stepping. docs/controller.md, section 6, quotes it.
+run") and the Python a run beyond its stepping; on Linux, each thread's CPU time as the
+executor closes (a Dask cluster's event loop, the recording of the runs in the main
+thread). docs/controller.md, section 6, quotes it.
 """
 
 from __future__ import annotations
@@ -52,9 +54,37 @@ def wrap(owner: Any, name: str) -> None:
     setattr(owner, name, timed)
 
 
+threads_at_close: list[tuple[str, float]] = []  # (thread, its CPU [s]) as the executor closes
+
+
+def thread_times() -> None:
+    """Record each thread's CPU time so far, by name (Linux: /proc/self/task): called as the
+    executor closes, when a Dask cluster's threads still run; a thread that has ended (the
+    figures' import) is counted in the total only."""
+    import os
+    import threading
+
+    names = {t.native_id: t.name for t in threading.enumerate()}
+    tick = os.sysconf("SC_CLK_TCK")
+    with contextlib.suppress(OSError):
+        for task in Path("/proc/self/task").iterdir():
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            cpu = (int(fields[11]) + int(fields[12])) / tick  # utime + stime
+            threads_at_close.append((names.get(int(task.name), f"thread {task.name}"), cpu))
+
+
 def main() -> None:
     for name in ("announce", "run_runs", "finished_summary", "_figures", "_report"):
         wrap(campaign, name)
+    for owner in (executors.LocalPool, executors.DaskExecutor):
+        close: Callable[..., Any] = owner.close
+
+        def recorded(self: Any, close: Callable[..., Any] = close) -> None:
+            if not threads_at_close:
+                thread_times()
+            close(self)
+
+        owner.close = recorded
     for name in ("start", "run", "close"):
         wrap(executors.LocalPool, name)
         wrap(executors.DaskExecutor, name)
@@ -66,6 +96,10 @@ def main() -> None:
         print(f"{name:>18}: starts {start:6.2f} s, {wall:6.2f} s in {calls} calls, "
               f"this process's CPU {cpu:.2f} s", file=sys.stderr)  # fmt: skip
     print(f"{'end':>18}: {end:6.2f} s", file=sys.stderr)
+    if threads_at_close:
+        print("this process's threads as the executor closed (CPU so far): " + ", ".join(
+            f"{name} {cpu:.2f} s" for name, cpu in threads_at_close if cpu >= 0.005),
+            file=sys.stderr)  # fmt: skip
     out = Path(sys.argv[sys.argv.index("--out") + 1]) if "--out" in sys.argv else None
     if out is None:
         return

@@ -962,11 +962,11 @@ def start_fork_server() -> str:
     ``forkserver``, or ``spawn`` where there is none (Windows).
 
     A spawned Dask worker is a new interpreter that imports ``distributed`` and then the
-    package before its first run: 1.0-1.3 s for a ``local:2`` cluster's start, against
-    0.16-0.23 s for workers forked from a server that imported them once, started while the
-    command read its input (and its close 0.22-0.29 s against 0.02-0.04: a forked worker
-    leaves without an interpreter's teardown), measured in one run on this project's
-    2-core machine (2026-12-24, ``/tmp/s42/start2.py``). Forked from the server, not from
+    package before its first run. Forked from a server that imported them once, started
+    while the command read its input, a ``local:2`` cluster's start (the command's own
+    import of ``distributed`` included) went from 1.26-1.32 s to 0.68-0.83 s and its close
+    from 0.21-0.25 s to 0.03-0.04 s (a forked worker leaves without an interpreter's
+    teardown; docs/controller.md, section 6). Forked from the server, not from
     the command: the command has the cluster's threads by then, and a copy could inherit a
     lock one of them held (:func:`start_method`). The server is a process of its own; it
     leaves when this process does. Its environment is this process's with
