@@ -354,14 +354,8 @@ def test_ctrl_c_during_reproduce_stops_the_workers(tmp_path: Path) -> None:
     assert err.splitlines()[-1] == "fttpnn-pin reproduce: interrupted"
     assert "Traceback" not in err
     assert _left_behind(out) == []
-    deadline = time.monotonic() + 60
-    while True:  # the workers get SIGTERM; wait (bounded) until none of them runs any more
-        ps = subprocess.run(["ps", "-o", "stat=", "-s", str(proc.pid)], capture_output=True)
-        running = [s for s in ps.stdout.decode().split() if not s.startswith("Z")]  # Z: exited
-        if not running or time.monotonic() > deadline:
-            break
-        time.sleep(0.2)
-    assert running == [], "worker processes outlived the command"
+    # the workers get SIGTERM
+    assert _still_running(proc.pid, 60) == [], "worker processes outlived the command"
 
 
 DASK_STUDY = """[study]
@@ -401,14 +395,20 @@ def test_ctrl_c_during_a_dask_study_is_one_line_and_leaves_no_process(
     assert proc.returncode == 130, err
     said = [line for line in err.splitlines() if not line.startswith(("[", "study interrupted"))]
     assert said == ["fttpnn-pin study: interrupted"], err
-    deadline = time.monotonic() + 30
-    while True:  # nothing of the session outlives the command: workers, server, trackers
-        ps = subprocess.run(["ps", "-o", "stat=", "-s", str(proc.pid)], capture_output=True)
-        running = [s for s in ps.stdout.decode().split() if not s.startswith("Z")]
+    # nothing of the session outlives the command: workers, server, trackers
+    assert _still_running(proc.pid, 30) == [], "processes outlived the command"
+
+
+def _still_running(session: int, wait: float) -> list[str]:
+    """The states of the processes of ``session`` not exited, once none is or ``wait``
+    seconds have passed."""
+    deadline = time.monotonic() + wait
+    while True:
+        ps = subprocess.run(["ps", "-o", "stat=", "-s", str(session)], capture_output=True)
+        running = [s for s in ps.stdout.decode().split() if not s.startswith("Z")]  # Z: exited
         if not running or time.monotonic() > deadline:
-            break
+            return running
         time.sleep(0.2)
-    assert running == [], "processes outlived the command"
 
 
 def test_a_closed_stdout_pipe_ends_quietly(tmp_path: Path) -> None:
