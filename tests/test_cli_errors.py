@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from study_helpers import TINY
 
 from fttpnn_pin import paper_urdf
 from fttpnn_pin.files import MARKER, STAGE_SUFFIX, TEMP_SUFFIX
@@ -358,16 +359,6 @@ def test_ctrl_c_during_reproduce_stops_the_workers(tmp_path: Path) -> None:
     assert _still_running(proc.pid, 60) == [], "worker processes outlived the command"
 
 
-DASK_STUDY = """[study]
-name = "interrupted"
-controllers = ["fttpnn", "pid"]
-seeds = 40
-duration = 0.5
-[random]
-"plant.mass_scale" = { uniform = [0.8, 1.2] }
-"""
-
-
 @pytest.mark.parametrize("moment", ["starting", "running"])
 def test_ctrl_c_during_a_dask_study_is_one_line_and_leaves_no_process(
     tmp_path: Path, moment: str
@@ -375,8 +366,8 @@ def test_ctrl_c_during_a_dask_study_is_one_line_and_leaves_no_process(
     """Issue 34: the local cluster's fork server printed its imports' traceback on a Ctrl-C
     while it started, and its nannies restarted the stopped workers, with warnings, while
     the command exited (1-2 in 6-8 Ctrl-Cs during the runs)."""
-    study = tmp_path / "interrupted.toml"
-    study.write_text(DASK_STUDY)
+    study = tmp_path / "long.toml"  # 80 runs of 0.5 s: still running when one has finished
+    study.write_text(TINY.replace("seeds = 2", "seeds = 20").replace("0.01", "0.5"))
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "fttpnn_pin", "study", str(study), "--dask", "local:2",
@@ -393,7 +384,7 @@ def test_ctrl_c_during_a_dask_study_is_one_line_and_leaves_no_process(
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole process group
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    said = [line for line in err.splitlines() if not line.startswith(("[", "study interrupted"))]
+    said = [line for line in err.splitlines() if not line.startswith(("[", "study tiny"))]
     assert said == ["fttpnn-pin study: interrupted"], err
     # nothing of the session outlives the command: workers, server, trackers
     assert _still_running(proc.pid, 30) == [], "processes outlived the command"
