@@ -341,6 +341,30 @@ def test_ctrl_c_at_any_moment_is_one_line_exit_130(tmp_path: Path, delay: float)
     assert _left_behind(out) == []
 
 
+HALF_IMPORTED = """
+import os, signal, sys, time, types
+from fttpnn_pin.cli.interrupt import exit_on_interrupt
+exit_on_interrupt("fttpnn-pin study")
+# each module the handler reads, as a signal in the middle of its import leaves it: in
+# sys.modules, with nothing defined yet
+for name in ["fttpnn_pin.study.executors", "multiprocessing",
+             "multiprocessing.resource_tracker", "logging"]:
+    sys.modules[name] = types.ModuleType(name)
+os.kill(os.getpid(), signal.SIGINT)
+time.sleep(30)
+"""
+
+
+def test_ctrl_c_while_a_module_is_half_imported_is_one_line_exit_130(tmp_path: Path) -> None:
+    """CI of stop 43: a Ctrl-C 0.5 s into a ``--dask`` study arrived while
+    ``study.executors`` imported ``multiprocessing``; the handler called the half-imported
+    module's ``stop_restarts`` and printed an AttributeError's traceback (exit 1). Timing
+    cannot hit that moment every time; planting the half-imported modules can."""
+    proc = subprocess.run([sys.executable, "-c", HALF_IMPORTED], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert (proc.returncode, proc.stderr) == (130, "fttpnn-pin study: interrupted\n")
+
+
 def test_ctrl_c_during_reproduce_stops_the_workers(tmp_path: Path) -> None:
     out = tmp_path / "repro"
     proc = subprocess.Popen(

@@ -25,6 +25,7 @@ import signal
 import sys
 import time
 from types import FrameType
+from typing import Any
 
 from ..files import abandon_staged
 
@@ -36,12 +37,20 @@ worker writes into the results folder, and its temporary file is removed after i
 _SAYS: dict[int, str] = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
 
 
+def _loaded(module: str, name: str) -> Any:
+    """``module.name`` if ``module`` is imported and has got as far as defining ``name``, else
+    None. A signal can arrive while a module is being imported: it is in ``sys.modules``
+    then, partly run, and the handler must not fail on what it has not defined yet (a
+    Ctrl-C 0.5 s into a ``--dask`` study, while ``study.executors`` imported
+    ``multiprocessing``, printed an AttributeError's traceback and exited 1)."""
+    return getattr(sys.modules.get(module), name, None)
+
+
 def _stop_resource_tracker() -> None:
     """Stop multiprocessing's resource tracker, if a pool started one, before it notices that
     the pool's semaphores were never released and prints a warning for each: the process is
     about to end, and the operating system frees them."""
-    resource_tracker = sys.modules.get("multiprocessing.resource_tracker")
-    tracker = getattr(resource_tracker, "_resource_tracker", None)
+    tracker = _loaded("multiprocessing.resource_tracker", "_resource_tracker")
     pid = getattr(tracker, "_pid", None)
     if isinstance(pid, int):
         with contextlib.suppress(OSError):
@@ -54,9 +63,9 @@ def _quiet_logging() -> None:
     and the exit, that the workers it stops had died and were being restarted, and that
     their computed results were lost (2 of 6 Ctrl-Cs of a 400-run ``--dask local:2``
     study)."""
-    logging = sys.modules.get("logging")  # not imported: nothing logs
-    if logging is not None:
-        logging.disable(logging.CRITICAL)
+    disable = _loaded("logging", "disable")  # not imported: nothing logs
+    if disable is not None:
+        disable(50)  # logging.CRITICAL, which a logging imported halfway may not have yet
 
 
 def _stop_children() -> None:
@@ -64,8 +73,8 @@ def _stop_children() -> None:
     (a SIGKILL for any still there)."""
     # multiprocessing as the command imported it: no pool, no module, no children to stop
     # (importing it for every command costs its start-up, and in a handler, more)
-    multiprocessing = sys.modules.get("multiprocessing")
-    children = multiprocessing.active_children() if multiprocessing else []
+    active_children = _loaded("multiprocessing", "active_children")
+    children = active_children() if active_children is not None else []
     for child in children:
         with contextlib.suppress(OSError, ValueError):
             child.terminate()
@@ -88,9 +97,9 @@ def exit_on_interrupt(label: str) -> None:
         for each in _SAYS:
             signal.signal(each, signal.SIG_IGN)
         _quiet_logging()
-        executors = sys.modules.get("fttpnn_pin.study.executors")  # as multiprocessing below
-        if executors is not None:
-            executors.stop_restarts()  # a local Dask cluster's nannies: not after the stop
+        stop_restarts = _loaded("fttpnn_pin.study.executors", "stop_restarts")  # as below
+        if stop_restarts is not None:
+            stop_restarts()  # a local Dask cluster's nannies: not after the stop
         _stop_children()  # first: a worker writes into the folders removed next
         abandon_staged()
         _stop_resource_tracker()
