@@ -38,19 +38,21 @@ _SAYS: dict[int, str] = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminat
 
 
 def _loaded(module: str, name: str) -> Any:
-    """``module.name`` if ``module`` is imported and has got as far as defining ``name``, else
+    """The module ``module`` if it is imported and has got as far as defining ``name``, else
     None. A signal can arrive while a module is being imported: it is in ``sys.modules``
     then, partly run, and the handler must not fail on what it has not defined yet (a
     Ctrl-C 0.5 s into a ``--dask`` study, while ``study.executors`` imported
     ``multiprocessing``, printed an AttributeError's traceback and exited 1)."""
-    return getattr(sys.modules.get(module), name, None)
+    found = sys.modules.get(module)
+    return found if hasattr(found, name) else None
 
 
 def _stop_resource_tracker() -> None:
     """Stop multiprocessing's resource tracker, if a pool started one, before it notices that
     the pool's semaphores were never released and prints a warning for each: the process is
     about to end, and the operating system frees them."""
-    tracker = _loaded("multiprocessing.resource_tracker", "_resource_tracker")
+    resource_tracker = _loaded("multiprocessing.resource_tracker", "_resource_tracker")
+    tracker = resource_tracker._resource_tracker if resource_tracker is not None else None
     pid = getattr(tracker, "_pid", None)
     if isinstance(pid, int):
         with contextlib.suppress(OSError):
@@ -63,9 +65,9 @@ def _quiet_logging() -> None:
     and the exit, that the workers it stops had died and were being restarted, and that
     their computed results were lost (2 of 6 Ctrl-Cs of a 400-run ``--dask local:2``
     study)."""
-    disable = _loaded("logging", "disable")  # not imported: nothing logs
-    if disable is not None:
-        disable(50)  # logging.CRITICAL, which a logging imported halfway may not have yet
+    logging = _loaded("logging", "disable")  # not imported: nothing logs
+    if logging is not None:  # CRITICAL comes before disable in the module
+        logging.disable(logging.CRITICAL)
 
 
 def _stop_children() -> None:
@@ -73,8 +75,8 @@ def _stop_children() -> None:
     (a SIGKILL for any still there)."""
     # multiprocessing as the command imported it: no pool, no module, no children to stop
     # (importing it for every command costs its start-up, and in a handler, more)
-    active_children = _loaded("multiprocessing", "active_children")
-    children = active_children() if active_children is not None else []
+    multiprocessing = _loaded("multiprocessing", "active_children")
+    children = multiprocessing.active_children() if multiprocessing is not None else []
     for child in children:
         with contextlib.suppress(OSError, ValueError):
             child.terminate()
@@ -97,9 +99,9 @@ def exit_on_interrupt(label: str) -> None:
         for each in _SAYS:
             signal.signal(each, signal.SIG_IGN)
         _quiet_logging()
-        stop_restarts = _loaded("fttpnn_pin.study.executors", "stop_restarts")  # as below
-        if stop_restarts is not None:
-            stop_restarts()  # a local Dask cluster's nannies: not after the stop
+        executors = _loaded("fttpnn_pin.study.executors", "stop_restarts")
+        if executors is not None:
+            executors.stop_restarts()  # a local Dask cluster's nannies: not after the stop
         _stop_children()  # first: a worker writes into the folders removed next
         abandon_staged()
         _stop_resource_tracker()
